@@ -1,0 +1,133 @@
+"""The model artifact: ``model.onnx`` beside ``model.json``, and how to check one before driving.
+
+``model.onnx`` takes float32 ``[batch, beams]`` ranges in metres, already through
+:func:`aisra.scan.preprocess_scan` with the artifact's ``beams`` and ``invalid_value``; the
+min-max scaling is inside the graph. It outputs class probabilities ``[batch, classes]``.
+
+``model.json`` holds everything else, as plain JSON (schema version :data:`SCHEMA_VERSION`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from aisra.errors import ModelError
+from aisra.labels import CLASS_NAMES
+from aisra.scan import RANGE_MAX, InvalidValue
+
+SCHEMA_VERSION = 1
+MODEL_ONNX = "model.onnx"
+MODEL_JSON = "model.json"
+ANGLE_CONVENTION = "beam i at i*360/beams degrees, 0 ahead, counter-clockwise (REP 103)"
+
+
+@dataclass
+class ModelMeta:
+    """The contents of ``model.json``."""
+
+    classes: list[str]
+    beams: int
+    invalid_value: InvalidValue
+    scaler: dict[str, Any]
+    velocities: dict[str, list[float]]
+    onnx_sha256: str
+    schema_version: int = SCHEMA_VERSION
+    angle_convention: str = ANGLE_CONVENTION
+    training: dict[str, Any] = field(default_factory=dict)
+    metrics: dict[str, Any] = field(default_factory=dict)
+    dataset_sha256: str | None = None
+    versions: dict[str, str] = field(default_factory=dict)
+    created: str | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        # Put the fields a reader looks for first.
+        order = ["schema_version", "classes", "beams", "angle_convention", "invalid_value"]
+        return {k: d[k] for k in order} | {k: v for k, v in d.items() if k not in order}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any], path: Path | str = MODEL_JSON) -> ModelMeta:
+        if not isinstance(d, dict):
+            raise ModelError("model.json does not hold a JSON object", path)
+        version = d.get("schema_version")
+        if version != SCHEMA_VERSION:
+            raise ModelError(
+                f"schema_version is {version!r}, this AISRA reads version {SCHEMA_VERSION}", path
+            )
+        known = set(cls.__dataclass_fields__)
+        missing = [
+            k
+            for k in ("classes", "beams", "invalid_value", "scaler", "velocities", "onnx_sha256")
+            if k not in d
+        ]
+        if missing:
+            raise ModelError(f"missing field(s) {', '.join(missing)}", path)
+        meta = cls(**{k: v for k, v in d.items() if k in known})
+        meta.validate(path)
+        return meta
+
+    def validate(self, path: Path | str = MODEL_JSON) -> None:
+        if not self.classes or any(c not in CLASS_NAMES for c in self.classes):
+            raise ModelError(f"classes {self.classes!r} are not drive classes", path)
+        if len(set(self.classes)) != len(self.classes):
+            raise ModelError(f"classes {self.classes!r} repeat a name", path)
+        if not isinstance(self.beams, int) or self.beams <= 0:
+            raise ModelError(f"beams must be a positive integer, got {self.beams!r}", path)
+        iv = self.invalid_value
+        if iv != RANGE_MAX and not (isinstance(iv, int | float) and math.isfinite(iv)):
+            raise ModelError(f"invalid_value must be a number or 'range_max', got {iv!r}", path)
+        for name in self.classes:
+            v = self.velocities.get(name)
+            if (
+                not isinstance(v, list | tuple)
+                or len(v) != 2
+                or not all(isinstance(x, int | float) and math.isfinite(x) for x in v)
+            ):
+                raise ModelError(f"velocity for class {name!r} must be [linear, angular]", path)
+
+
+def sha256_file(path: Path | str) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def read_meta(model_dir: Path | str) -> ModelMeta:
+    """Read and validate ``model.json`` (not the ONNX file; see :func:`check_artifact`)."""
+    path = Path(model_dir) / MODEL_JSON
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ModelError("no model.json here", path) from None
+    except OSError as e:
+        raise ModelError(f"cannot read: {e.strerror}", path) from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise ModelError(f"not valid JSON ({e.msg} at line {e.lineno})", path) from None
+    try:
+        return ModelMeta.from_dict(data, path)
+    except TypeError as e:
+        raise ModelError(f"malformed: {e}", path) from None
+
+
+def check_artifact(model_dir: Path | str) -> tuple[ModelMeta, Path]:
+    """Read ``model.json`` and check ``model.onnx`` against its SHA-256; return both."""
+    meta = read_meta(model_dir)
+    onnx_path = Path(model_dir) / MODEL_ONNX
+    if not onnx_path.is_file():
+        raise ModelError("no model.onnx here", onnx_path)
+    digest = sha256_file(onnx_path)
+    if digest != meta.onnx_sha256:
+        raise ModelError(
+            f"SHA-256 {digest[:12]}… does not match model.json's {meta.onnx_sha256[:12]}…",
+            onnx_path,
+        )
+    return meta, onnx_path

@@ -1,0 +1,190 @@
+"""Scan preprocessing: the one function that turns a LaserScan's ranges into a model's input.
+
+The dataset builder and the inference node both call :func:`preprocess_scan`, so a model always
+sees scans prepared exactly as its training data were.
+
+Conventions (REP 103):
+- The canonical grid has ``beams`` beams over the full circle; beam ``i`` points at
+  ``i * 360 / beams`` degrees, 0 straight ahead, angles growing counter-clockwise (to the left).
+- A sensor beam ``j`` points at ``angle_min + j * angle_increment`` radians in the same frame.
+
+Invalid returns (NaN, ±inf, 0.0, below ``range_min`` or above ``range_max``) are replaced by one
+value, by default the scan's ``range_max`` ("nothing seen up to the sensor's limit"). When the
+sensor is finer than the grid, each canonical beam takes the nearest valid return among the sensor
+beams that fall in its angular bin (the conservative choice for obstacle avoidance); when it is
+coarser, the nearest sensor beam within half a sensor increment. Canonical beams outside the
+sensor's field of view take the invalid value.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import NamedTuple
+
+import numpy as np
+import numpy.typing as npt
+
+from aisra.errors import ScanError
+
+DEFAULT_BEAMS = 360
+TWO_PI = 2.0 * math.pi
+# "range_max" means: use each scan's own range_max as the invalid value.
+RANGE_MAX = "range_max"
+InvalidValue = float | str
+
+
+@dataclass(frozen=True)
+class ScanGeometry:
+    """The angular layout and range limits of a LaserScan (what stays fixed scan to scan)."""
+
+    angle_min: float
+    angle_increment: float
+    count: int
+    range_min: float
+    range_max: float
+
+    @classmethod
+    def from_msg(cls, msg: object) -> ScanGeometry:
+        """Read the geometry of a sensor_msgs/LaserScan (rclpy or rosbags message)."""
+        ranges = msg.ranges  # type: ignore[attr-defined]
+        return cls(
+            angle_min=float(msg.angle_min),  # type: ignore[attr-defined]
+            angle_increment=float(msg.angle_increment),  # type: ignore[attr-defined]
+            count=len(ranges),
+            range_min=float(msg.range_min),  # type: ignore[attr-defined]
+            range_max=float(msg.range_max),  # type: ignore[attr-defined]
+        )
+
+    @property
+    def angle_max(self) -> float:
+        return self.angle_min + (self.count - 1) * self.angle_increment
+
+    @property
+    def field_of_view(self) -> float:
+        """Angle covered by the beams, in radians (at most 2π)."""
+        return min(TWO_PI, abs(self.angle_increment) * self.count)
+
+    def check(self) -> None:
+        """Raise :class:`ScanError` if the geometry cannot be resampled."""
+        values = (self.angle_min, self.angle_increment, self.range_min, self.range_max)
+        if not all(math.isfinite(v) for v in values):
+            raise ScanError(f"scan geometry is not finite: {self}")
+        if self.count <= 0:
+            raise ScanError("scan has no ranges")
+        if self.angle_increment == 0.0 and self.count > 1:
+            raise ScanError("scan angle_increment is 0")
+        if self.range_max <= 0.0 or self.range_max < self.range_min:
+            raise ScanError(
+                f"scan range limits are inconsistent: range_min={self.range_min}, "
+                f"range_max={self.range_max}"
+            )
+
+
+class Preprocessed(NamedTuple):
+    """Resampled ranges (float32, metres) and the number of invalid raw returns per scan."""
+
+    ranges: npt.NDArray[np.float32]
+    invalid: npt.NDArray[np.int64]
+
+
+class _Resampler:
+    """The gather index from one sensor geometry onto one canonical grid, computed once."""
+
+    def __init__(self, geometry: ScanGeometry, beams: int) -> None:
+        geometry.check()
+        if beams <= 0:
+            raise ScanError(f"beams must be positive, got {beams}")
+        self.geometry = geometry
+        self.beams = beams
+        m = geometry.count
+        step = TWO_PI / beams
+        sensor = np.mod(geometry.angle_min + np.arange(m) * geometry.angle_increment, TWO_PI)
+        grid = np.arange(beams) * step
+        # Sensor beams that fall in each canonical bin [θ_i − step/2, θ_i + step/2).
+        bins = np.mod(np.floor(sensor / step + 0.5).astype(np.int64), beams)
+        members: list[list[int]] = [[] for _ in range(beams)]
+        for j, b in enumerate(bins.tolist()):
+            members[b].append(j)
+        # Canonical beams with no sensor beam in their bin: the nearest one, if close enough.
+        half_inc = 0.5 * abs(geometry.angle_increment) if m > 1 else 0.5 * step
+        diff = np.abs(grid[:, None] - sensor[None, :])
+        diff = np.minimum(diff, TWO_PI - diff)
+        nearest = diff.argmin(axis=1)
+        near_ok = diff[np.arange(beams), nearest] <= half_inc * (1.0 + 1e-6) + 1e-9
+        width = max(1, max(len(ms) for ms in members))
+        index = np.full((beams, width), m, dtype=np.intp)  # m points at a +inf column
+        for i, ms in enumerate(members):
+            if ms:
+                index[i, : len(ms)] = ms
+            elif near_ok[i]:
+                index[i, 0] = nearest[i]
+        self.index = index[:, 0] if width == 1 else index
+        self.covered = (index < m).any(axis=1)
+
+    def __call__(self, ranges: npt.NDArray[np.floating], invalid_value: float) -> Preprocessed:
+        g = self.geometry
+        r = np.asarray(ranges, dtype=np.float32)
+        with np.errstate(invalid="ignore"):
+            valid = (r >= g.range_min) & (r <= g.range_max) & (r > 0.0)  # NaN compares False
+        work = np.empty((*r.shape[:-1], g.count + 1), dtype=np.float32)
+        np.copyto(work[..., :-1], r)
+        work[..., :-1][~valid] = np.inf
+        work[..., -1] = np.inf
+        picked = work[..., self.index]
+        out = picked if picked.ndim == r.ndim else picked.min(axis=-1)
+        out[np.isinf(out)] = invalid_value
+        invalid = g.count - np.count_nonzero(valid, axis=-1)
+        return Preprocessed(out, np.asarray(invalid, dtype=np.int64))
+
+
+@lru_cache(maxsize=64)
+def _resampler(geometry: ScanGeometry, beams: int) -> _Resampler:
+    return _Resampler(geometry, beams)
+
+
+def resolve_invalid_value(invalid_value: InvalidValue, geometry: ScanGeometry) -> float:
+    """The number that replaces invalid returns: ``"range_max"`` or a finite float."""
+    if invalid_value == RANGE_MAX:
+        return float(geometry.range_max)
+    if isinstance(invalid_value, str):
+        raise ScanError(f"invalid_value must be a number or {RANGE_MAX!r}, got {invalid_value!r}")
+    value = float(invalid_value)
+    if not math.isfinite(value):
+        raise ScanError(f"invalid_value must be finite, got {invalid_value!r}")
+    return value
+
+
+def preprocess_scan(
+    ranges: npt.ArrayLike,
+    geometry: ScanGeometry,
+    *,
+    beams: int = DEFAULT_BEAMS,
+    invalid_value: InvalidValue = RANGE_MAX,
+) -> Preprocessed:
+    """Replace invalid returns and resample ``ranges`` onto the canonical grid of ``beams``.
+
+    ``ranges`` is one scan of shape ``(count,)`` or a block of scans of shape ``(n, count)`` that
+    share ``geometry``. Returns float32 ranges of shape ``(beams,)`` or ``(n, beams)`` and the count
+    of invalid raw returns per scan. Raises :class:`ScanError` for unusable geometry.
+    """
+    arr = np.asarray(ranges)
+    if arr.ndim not in (1, 2) or arr.shape[-1] != geometry.count:
+        raise ScanError(
+            f"scan has {arr.shape[-1] if arr.ndim else 0} ranges but its geometry says "
+            f"{geometry.count}"
+        )
+    resampler = _resampler(geometry, beams)
+    return resampler(arr, resolve_invalid_value(invalid_value, geometry))
+
+
+def canonical_angles(beams: int = DEFAULT_BEAMS) -> npt.NDArray[np.float64]:
+    """Angle of each canonical beam in radians, in [0, 2π)."""
+    return np.arange(beams, dtype=np.float64) * (TWO_PI / beams)
+
+
+def front_sector(beams: int, half_angle: float) -> npt.NDArray[np.bool_]:
+    """Mask of canonical beams within ``half_angle`` radians of straight ahead."""
+    a = canonical_angles(beams)
+    return np.minimum(a, TWO_PI - a) <= half_angle + 1e-9

@@ -1,0 +1,123 @@
+"""Export a trained network as the model artifact (``model.onnx`` + ``model.json``)."""
+
+from __future__ import annotations
+
+import contextlib
+import datetime as dt
+import io
+import logging
+import platform
+import warnings
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import torch
+from torch import nn
+
+from aisra import __version__
+from aisra.artifact import MODEL_JSON, MODEL_ONNX, ModelMeta, sha256_file
+from aisra.atomic import atomic_path, write_json
+from aisra.errors import ModelError
+from aisra.labels import DEFAULT_VELOCITIES
+from aisra.scaler import scaler_arrays
+from aisra.scan import RANGE_MAX, InvalidValue
+from training.nets import ExportGraph
+
+INPUT_NAME = "ranges"
+OUTPUT_NAME = "probabilities"
+
+
+def software_versions() -> dict[str, str]:
+    import onnx
+    import onnxruntime
+
+    return {
+        "aisra": __version__,
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "torch": torch.__version__,
+        "onnx": onnx.__version__,
+        "onnxruntime": onnxruntime.__version__,
+    }
+
+
+def onnx_bytes(graph: nn.Module, beams: int) -> bytes:
+    """The ONNX serialisation of ``graph`` with a dynamic batch axis."""
+    graph = graph.eval()
+    example = (torch.zeros(2, beams, dtype=torch.float32),)
+    buf = io.BytesIO()
+    quiet = logging.getLogger("torch.onnx")
+    level = quiet.level
+    quiet.setLevel(logging.ERROR)
+    with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
+        warnings.simplefilter("ignore")
+        program = torch.onnx.export(
+            graph,
+            example,
+            input_names=[INPUT_NAME],
+            output_names=[OUTPUT_NAME],
+            dynamic_shapes=({0: torch.export.Dim("batch")},),
+            dynamo=True,
+            verbose=False,
+        )
+        assert program is not None
+        program.save(buf)  # type: ignore[arg-type]
+    quiet.setLevel(level)
+    return buf.getvalue()
+
+
+def export_artifact(
+    mlp: nn.Module,
+    out_dir: Path | str,
+    *,
+    classes: list[str],
+    beams: int,
+    scaler: dict[str, Any],
+    invalid_value: InvalidValue = RANGE_MAX,
+    velocities: Mapping[str, tuple[float, float] | list[float]] | None = None,
+    training: dict[str, Any] | None = None,
+    metrics: dict[str, Any] | None = None,
+    dataset_sha256: str | None = None,
+) -> ModelMeta:
+    """Write ``model.onnx`` and ``model.json`` to ``out_dir`` atomically and return the meta."""
+    scale, offset = scaler_arrays(scaler)
+    if scale.shape[0] != beams:
+        raise ModelError(f"the scaler has {scale.shape[0]} features but the model {beams} beams")
+    graph = ExportGraph(mlp, scale, offset)
+    data = onnx_bytes(graph, beams)
+    out = Path(out_dir)
+    vel = dict(DEFAULT_VELOCITIES) | dict(velocities or {})
+    with atomic_path(out / MODEL_ONNX) as tmp:
+        tmp.write_bytes(data)
+        meta = ModelMeta(
+            classes=list(classes),
+            beams=beams,
+            invalid_value=invalid_value,
+            scaler=scaler,
+            velocities={c: [float(v) for v in vel[c]] for c in classes},
+            onnx_sha256=sha256_file(tmp),
+            training=training or {},
+            metrics=metrics or {},
+            dataset_sha256=dataset_sha256,
+            versions=software_versions(),
+            created=dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+        )
+        meta.validate(out / MODEL_JSON)
+        write_json(out / MODEL_JSON, meta.to_dict())
+    return meta
+
+
+def torch_probabilities(
+    mlp: nn.Module, scaler: dict[str, Any], x: npt.NDArray[np.float32]
+) -> npt.NDArray[np.float32]:
+    """What the exported graph computes, in PyTorch (for the parity check)."""
+    scale, offset = scaler_arrays(scaler)
+    graph = ExportGraph(mlp, scale, offset).eval()
+    with torch.no_grad():
+        return graph(torch.as_tensor(np.asarray(x, dtype=np.float32))).numpy()
+
+
+__all__ = ["export_artifact", "onnx_bytes", "software_versions", "torch_probabilities"]
