@@ -6,6 +6,7 @@ makes is one that ``rosbags`` (and ROS itself) reads like any recording.
 
 from __future__ import annotations
 
+import dataclasses
 import shutil
 from collections.abc import Sequence
 from pathlib import Path
@@ -41,7 +42,7 @@ def format_for_path(path: Path | str) -> BagFormat:
 def _build(typestore: Typestore, msgtype: str, **fields: Any) -> Any:
     """A message of ``msgtype``; fields the store's definition lacks (ROS 1 ``seq``) default."""
     cls = typestore.types[msgtype]
-    names = cls.__dataclass_fields__
+    names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
     defaults = {"seq": 0}
     values = {k: v for k, v in fields.items() if k in names}
     values |= {k: defaults[k] for k in names if k not in values and k in defaults}
