@@ -1,0 +1,115 @@
+"""``aisra-extract``: ``bag`` builds a dataset from bags, ``info`` describes a bag."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from aisra.cli import run_cli
+from aisra.errors import AisraError
+from aisra.labels import parse_classes
+from aisra.scan import DEFAULT_BEAMS, RANGE_MAX, InvalidValue
+from data_tools.extract import ExtractOptions, extract
+from data_tools.info import bag_info, format_info
+from data_tools.labelsource import DEFAULT_TOPICS, LABEL_KINDS, LabelOptions
+from data_tools.summary import format_summary
+
+
+def _invalid_value(text: str) -> InvalidValue:
+    if text == RANGE_MAX:
+        return RANGE_MAX
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number or {RANGE_MAX}") from None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="aisra-extract", description="Turn ROS bags into AISRA datasets."
+    )
+    p.add_argument("--debug", action="store_true", help="show tracebacks")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    b = sub.add_parser("bag", help="bags → dataset.csv, scaler.json, report.json")
+    b.add_argument("bags", nargs="+", type=Path, metavar="BAG")
+    b.add_argument("-o", "--output", type=Path, required=True, metavar="DIR")
+    b.add_argument("--scan-topic", default="/scan")
+    b.add_argument("--labels", choices=LABEL_KINDS, default="joy", help="label source")
+    for kind in LABEL_KINDS:
+        b.add_argument(
+            f"--{kind.replace('_', '-')}-topic",
+            dest=f"{kind}_topic",
+            default=DEFAULT_TOPICS[kind],
+            help=f"topic of the {kind} label source (default {DEFAULT_TOPICS[kind]})",
+        )
+    b.add_argument("--joy-linear-axis", type=int, default=1)
+    b.add_argument("--joy-angular-axis", type=int, default=0)
+    b.add_argument("--deadzone", type=float, default=0.1, help="joystick deadzone")
+    b.add_argument("--linear-threshold", type=float, default=0.02, help="m/s, Twist/Odometry")
+    b.add_argument("--angular-threshold", type=float, default=0.1, help="rad/s, Twist/Odometry")
+    b.add_argument("--tolerance", type=float, default=0.1, help="seconds (default 0.1)")
+    b.add_argument("--stamp", choices=("receive", "header"), default="receive")
+    b.add_argument("--classes", default=None, help="keep only these, e.g. forward,left,right")
+    b.add_argument("--beams", type=int, default=DEFAULT_BEAMS)
+    b.add_argument("--invalid-value", type=_invalid_value, default=RANGE_MAX)
+    b.add_argument("--split", choices=("stratified", "blocks"), default="stratified")
+    b.add_argument("--test-size", type=float, default=0.25)
+    b.add_argument("--seed", type=int, default=42)
+    b.add_argument("--block-seconds", type=float, default=10.0)
+    b.add_argument("--per-topic", action="store_true", help="also write scans and labels tables")
+    b.add_argument("--format", choices=("csv", "parquet"), default="csv")
+    b.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    i = sub.add_parser("info", help="topics, counts, duration and scan geometry of a bag")
+    i.add_argument("bags", nargs="+", type=Path, metavar="BAG")
+    i.add_argument("--scan-topic", default="/scan")
+    i.add_argument("--json", action="store_true", help="print JSON")
+    return p
+
+
+def _run(args: argparse.Namespace) -> int:
+    if args.command == "info":
+        for path in args.bags:
+            info = bag_info(path, args.scan_topic)
+            print(json.dumps(info, indent=2) if args.json else format_info(info))
+        return 0
+    options = ExtractOptions(
+        scan_topic=args.scan_topic,
+        labels=LabelOptions(
+            kind=args.labels,
+            topic=getattr(args, f"{args.labels}_topic"),
+            linear_axis=args.joy_linear_axis,
+            angular_axis=args.joy_angular_axis,
+            deadzone=args.deadzone,
+            linear_threshold=args.linear_threshold,
+            angular_threshold=args.angular_threshold,
+        ),
+        tolerance=args.tolerance,
+        stamp=args.stamp,
+        classes=parse_classes(args.classes) if args.classes is not None else None,
+        beams=args.beams,
+        invalid_value=args.invalid_value,
+        split=args.split,
+        test_size=args.test_size,
+        seed=args.seed,
+        block_seconds=args.block_seconds,
+        per_topic=args.per_topic,
+        format=args.format,
+    )
+    report = extract(list(args.bags), args.output, options, quiet=args.quiet)
+    print(format_summary(report, args.output))
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return run_cli(build_parser(), _run, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
+
+__all__ = ["AisraError", "build_parser", "main"]

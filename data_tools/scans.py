@@ -1,0 +1,105 @@
+"""Collecting a bag's scans into one preallocated array, preprocessed block by block."""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from aisra.errors import ScanError
+from aisra.scan import InvalidValue, ScanGeometry, preprocess_scan
+
+
+@dataclass
+class ScanBlock:
+    """The scans of one bag: stamps, preprocessed ranges and what was seen."""
+
+    stamps: npt.NDArray[np.int64]
+    ranges: npt.NDArray[np.float32]
+    invalid: npt.NDArray[np.int64]
+    geometries: Counter[ScanGeometry] = field(default_factory=Counter)
+    unusable: int = 0
+
+
+class ScanCollector:
+    """Append raw LaserScans; preprocess them in blocks of one geometry (vectorised).
+
+    Memory holds the output array (``capacity × beams`` float32) plus one block of raw ranges.
+    """
+
+    def __init__(
+        self,
+        capacity: int,
+        *,
+        beams: int,
+        invalid_value: InvalidValue,
+        block: int = 2048,
+    ) -> None:
+        self.beams = beams
+        self.invalid_value = invalid_value
+        self.block = block
+        self.out = np.empty((capacity, beams), dtype=np.float32)
+        self.stamps = np.empty(capacity, dtype=np.int64)
+        self.invalid = np.empty(capacity, dtype=np.int64)
+        self.n = 0
+        self.geometries: Counter[ScanGeometry] = Counter()
+        self.unusable = 0
+        self._geometry: ScanGeometry | None = None
+        self._raw: npt.NDArray[np.float32] = np.empty((0, 0), dtype=np.float32)
+        self._pending = 0
+
+    def add(self, stamp_ns: int, msg: object) -> bool:
+        """Add one sensor_msgs/LaserScan; False (and counted) if it cannot be used."""
+        geometry = ScanGeometry.from_msg(msg)
+        try:
+            geometry.check()
+        except ScanError:
+            self.unusable += 1
+            return False
+        if geometry != self._geometry:
+            self._flush()
+            self._geometry = geometry
+            if self._raw.shape[1] != geometry.count:
+                self._raw = np.empty((self.block, geometry.count), dtype=np.float32)
+        if self.n + self._pending >= len(self.stamps):
+            self._grow()
+        self._raw[self._pending] = msg.ranges  # type: ignore[attr-defined]
+        self.stamps[self.n + self._pending] = stamp_ns
+        self._pending += 1
+        self.geometries[geometry] += 1
+        if self._pending == self.block:
+            self._flush()
+        return True
+
+    def _grow(self) -> None:
+        # The message count in a bag's index was low (it happens with damaged indexes).
+        extra = max(self.block, len(self.stamps) // 2)
+        self.out = np.concatenate([self.out, np.empty((extra, self.beams), np.float32)])
+        self.stamps = np.concatenate([self.stamps, np.empty(extra, np.int64)])
+        self.invalid = np.concatenate([self.invalid, np.empty(extra, np.int64)])
+
+    def _flush(self) -> None:
+        if not self._pending:
+            return
+        assert self._geometry is not None
+        k, n = self._pending, self.n
+        pre = preprocess_scan(
+            self._raw[:k], self._geometry, beams=self.beams, invalid_value=self.invalid_value
+        )
+        self.out[n : n + k] = pre.ranges
+        self.invalid[n : n + k] = pre.invalid
+        self.n += k
+        self._pending = 0
+
+    def finish(self) -> ScanBlock:
+        self._flush()
+        n = self.n
+        return ScanBlock(
+            stamps=self.stamps[:n],
+            ranges=self.out[:n],
+            invalid=self.invalid[:n],
+            geometries=self.geometries,
+            unusable=self.unusable,
+        )
