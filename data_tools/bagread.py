@@ -51,6 +51,8 @@ def open_bag(path: Path | str) -> Iterator[AnyReader]:
         raise AisraError("no such file or directory", path)
     if path.is_dir() and not any(path.iterdir()):
         raise AisraError("empty folder, not a ROS 2 bag", path)
+    if path.is_dir() and not (path / "metadata.yaml").is_file():
+        raise AisraError("not a ROS 2 bag folder (no metadata.yaml)", path)
     if path.is_file() and path.stat().st_size == 0:
         raise AisraError("empty file, not a bag", path)
     if path.is_file() and path.suffix not in (".bag", ".mcap", ".db3"):
@@ -59,8 +61,8 @@ def open_bag(path: Path | str) -> Iterator[AnyReader]:
         if not ros1:
             raise AisraError("not a ROS bag (a ROS 1 .bag file or a ROS 2 bag folder)", path)
         raise AisraError("ROS 1 bag files must be named *.bag", path)
-    reader = AnyReader([_reader_path(path)], default_typestore=_JAZZY)
     try:
+        reader = AnyReader([_reader_path(path)], default_typestore=_JAZZY)
         reader.open()
     except AisraError:
         raise

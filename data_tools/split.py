@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
 import numpy as np
@@ -27,6 +28,14 @@ def _check_counts(y: npt.NDArray[np.str_], need: int, why: str) -> None:
 def stratified_split(y: npt.NDArray[np.str_], test_size: float, seed: int) -> npt.NDArray[np.bool_]:
     """``True`` for test rows: scikit-learn's ``StratifiedShuffleSplit``, one split."""
     _check_counts(y, 2, "a stratified split")
+    n_classes = len(np.unique(y))
+    n_test = math.ceil(test_size * len(y))
+    if n_test < n_classes or len(y) - n_test < n_classes:
+        raise AisraError(
+            f"a stratified split of {len(y)} scans with --test-size {test_size} leaves "
+            f"{n_test} test and {len(y) - n_test} train scans for {n_classes} classes; "
+            "both sides need one scan of each class"
+        )
     splitter = StratifiedShuffleSplit(n_splits=1, test_size=test_size, random_state=seed)
     try:
         _, test = next(splitter.split(np.zeros(len(y)), y))

@@ -1,0 +1,291 @@
+"""The robot-independent decision: one raw scan in, a safe velocity command out.
+
+The ROS node, the simulator's closed-loop driver and the latency benchmark all drive through
+:class:`Controller`, so a policy behaves the same whether it runs on the robot or in the sim.
+
+Per scan (:meth:`Controller.step`):
+
+1. The scan is checked and preprocessed exactly as the dataset was
+   (:meth:`aisra.policy.OnnxPolicy.preprocess`). A scan that cannot be used (no ranges, every
+   return invalid, ``angle_increment`` 0, non-finite geometry, ranges that do not match the
+   geometry) gives a zero command with reason :data:`UNUSABLE_SCAN`; it never raises.
+2. The model gives class probabilities. If the top probability is below ``min_confidence`` the
+   command is zero (``low_confidence="stop"``) or the last command (``"hold"``), reason
+   :data:`LOW_CONFIDENCE`; a low-confidence prediction does not vote.
+3. Otherwise the class is the majority vote over the last ``smoothing`` confident predictions
+   (ties go to the most recent of the tied classes); ``smoothing=1`` is the plain argmax.
+4. The class's velocity: ``model.json``'s, replaced by ``ControlConfig.velocities`` per class,
+   times ``linear_scale`` / ``angular_scale``, clamped to ``±max_linear`` / ``±max_angular``.
+5. The stop zone: if any *valid raw* return within ``stop_half_angle`` of straight ahead is
+   nearer than ``stop_distance``, forward motion is suppressed (linear ≤ 0), reason
+   :data:`STOP_ZONE`. Backing away and turning stay allowed.
+
+Angles are radians (REP 103): ``stop_half_angle`` defaults to ``math.radians(30)``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Literal, NamedTuple
+
+import numpy as np
+import numpy.typing as npt
+
+from aisra.errors import AisraError, ScanError
+from aisra.labels import BURGER_MAX_ANGULAR, BURGER_MAX_LINEAR, CLASS_NAMES
+from aisra.scan import TWO_PI, ScanGeometry
+
+if TYPE_CHECKING:
+    from aisra.policy import OnnxPolicy
+
+LowConfidence = Literal["stop", "hold"]
+LOW_CONFIDENCE_MODES: tuple[str, ...] = ("stop", "hold")
+
+# Why a decision is not simply the predicted class's velocity ("" when it is).
+STOP_ZONE = "stop_zone"
+LOW_CONFIDENCE = "low_confidence"
+UNUSABLE_SCAN = "unusable_scan"
+STOPPED = "stopped"  # Controller.stop(): watchdog, disengage
+REASONS: tuple[str, ...] = (STOP_ZONE, LOW_CONFIDENCE, UNUSABLE_SCAN, STOPPED)
+
+DEFAULT_STOP_DISTANCE = 0.20  # m
+DEFAULT_STOP_HALF_ANGLE = math.radians(30.0)  # rad
+
+
+@dataclass(frozen=True)
+class ControlConfig:
+    """How a prediction becomes a command. Distances in m, angles in rad, speeds in m/s, rad/s.
+
+    ``velocities`` overrides ``model.json``'s ``[linear, angular]`` for the classes it names.
+    """
+
+    stop_distance: float = DEFAULT_STOP_DISTANCE
+    stop_half_angle: float = DEFAULT_STOP_HALF_ANGLE
+    min_confidence: float = 0.0
+    low_confidence: LowConfidence = "stop"
+    smoothing: int = 1
+    max_linear: float = BURGER_MAX_LINEAR
+    max_angular: float = BURGER_MAX_ANGULAR
+    linear_scale: float = 1.0
+    angular_scale: float = 1.0
+    velocities: Mapping[str, tuple[float, float]] = field(default_factory=dict)
+
+    def validate(self) -> None:
+        """Raise :class:`AisraError` naming the first setting that cannot be used."""
+
+        def finite(name: str, value: float, minimum: float = -math.inf) -> None:
+            if not (isinstance(value, int | float) and math.isfinite(value) and value >= minimum):
+                bound = "" if minimum == -math.inf else f" and at least {minimum:g}"
+                raise AisraError(f"{name} must be a finite number{bound}, got {value!r}")
+
+        finite("stop_distance", self.stop_distance, 0.0)
+        finite("stop_half_angle", self.stop_half_angle, 0.0)
+        if self.stop_half_angle > math.pi:
+            raise AisraError(
+                f"stop_half_angle is in radians, at most π; got {self.stop_half_angle}"
+            )
+        finite("min_confidence", self.min_confidence, 0.0)
+        if self.min_confidence > 1.0:
+            raise AisraError(f"min_confidence must be in [0, 1], got {self.min_confidence}")
+        if self.low_confidence not in LOW_CONFIDENCE_MODES:
+            raise AisraError(
+                f"low_confidence must be 'stop' or 'hold', got {self.low_confidence!r}"
+            )
+        if not isinstance(self.smoothing, int) or self.smoothing < 1:
+            raise AisraError(f"smoothing must be an integer ≥ 1, got {self.smoothing!r}")
+        finite("max_linear", self.max_linear, 0.0)
+        finite("max_angular", self.max_angular, 0.0)
+        finite("linear_scale", self.linear_scale)
+        finite("angular_scale", self.angular_scale)
+        for name, v in self.velocities.items():
+            if name not in CLASS_NAMES:
+                raise AisraError(
+                    f"velocity override for unknown class {name!r}; the classes are "
+                    f"{', '.join(CLASS_NAMES)}"
+                )
+            if len(v) != 2 or not all(isinstance(x, int | float) and math.isfinite(x) for x in v):
+                raise AisraError(f"velocity override for {name!r} must be [linear, angular]")
+
+
+class Decision(NamedTuple):
+    """One command and why. ``class_index`` is -1 (``class_name`` "") when no class was taken."""
+
+    linear: float
+    angular: float
+    class_index: int
+    class_name: str
+    probabilities: npt.NDArray[np.float32]
+    reason: str  # "" or one of REASONS
+    nearest_front: float  # nearest valid raw return in the stop sector, m (inf: none)
+
+    @property
+    def confidence(self) -> float:
+        return float(self.probabilities.max()) if self.probabilities.size else 0.0
+
+
+@dataclass
+class ControlStats:
+    """Counters since the controller was made (the node's diagnostics read them)."""
+
+    scans: int = 0
+    unusable: int = 0
+    stop_zone: int = 0
+    low_confidence: int = 0
+
+
+_NO_PROBABILITIES = np.zeros(0, dtype=np.float32)
+_NO_PROBABILITIES.flags.writeable = False
+
+
+def velocity_table(
+    classes: list[str],
+    model_velocities: Mapping[str, list[float] | tuple[float, float]],
+    config: ControlConfig,
+) -> npt.NDArray[np.float64]:
+    """``(classes, 2)`` commands per class: overrides, scales and clamps applied, all finite."""
+    table = np.zeros((len(classes), 2), dtype=np.float64)
+    for i, name in enumerate(classes):
+        lin, ang = config.velocities.get(name, model_velocities.get(name, (0.0, 0.0)))
+        table[i] = (float(lin) * config.linear_scale, float(ang) * config.angular_scale)
+    np.clip(table[:, 0], -config.max_linear, config.max_linear, out=table[:, 0])
+    np.clip(table[:, 1], -config.max_angular, config.max_angular, out=table[:, 1])
+    table[~np.isfinite(table)] = 0.0
+    return table
+
+
+class _FrontMask(NamedTuple):
+    mask: npt.NDArray[np.bool_]
+    any: bool
+
+
+class Controller:
+    """Turns raw scans into commands with one :class:`~aisra.policy.OnnxPolicy` and a config."""
+
+    def __init__(self, policy: OnnxPolicy, config: ControlConfig | None = None) -> None:
+        self.policy = policy
+        self.config = config or ControlConfig()
+        self.config.validate()
+        self.classes: list[str] = list(policy.classes)
+        self.table = velocity_table(self.classes, policy.meta.velocities, self.config)
+        self.stats = ControlStats()
+        self._masks: dict[ScanGeometry, _FrontMask] = {}
+        self._window = np.zeros(self.config.smoothing, dtype=np.int64)
+        self._filled = 0
+        self._next = 0
+        self._last = (0.0, 0.0)
+
+    # -- the per-scan path ------------------------------------------------------------------
+
+    def step(self, ranges: npt.ArrayLike, geometry: ScanGeometry) -> Decision:
+        """The command for one raw scan (``ranges`` as the sensor gave them, ``geometry`` its)."""
+        self.stats.scans += 1
+        try:
+            r = np.asarray(ranges, dtype=np.float32)
+            if r.ndim != 1:
+                raise ScanError(f"one scan must be 1-D ranges, got shape {r.shape}")
+            pre = self.policy.preprocess(r, geometry)
+            if int(pre.invalid) >= geometry.count:
+                raise ScanError("every return of the scan is invalid")
+        except (ScanError, ValueError, TypeError):
+            return self._unusable()
+        probs = self.policy.predict_proba(pre.ranges)[0]
+        if not np.isfinite(probs).all():
+            return self._unusable()
+        nearest = self._nearest_front(r, geometry)
+        top = int(probs.argmax())
+        if probs[top] < self.config.min_confidence:
+            self.stats.low_confidence += 1
+            linear, angular = (0.0, 0.0) if self.config.low_confidence == "stop" else self._last
+            return self._finish(linear, angular, -1, probs, LOW_CONFIDENCE, nearest)
+        cls = self._vote(top)
+        linear, angular = self.table[cls]
+        return self._finish(float(linear), float(angular), cls, probs, "", nearest)
+
+    def _finish(
+        self,
+        linear: float,
+        angular: float,
+        cls: int,
+        probs: npt.NDArray[np.float32],
+        reason: str,
+        nearest: float,
+    ) -> Decision:
+        if nearest < self.config.stop_distance and linear > 0.0:
+            self.stats.stop_zone += 1
+            linear, reason = 0.0, STOP_ZONE
+        self._last = (linear, angular)
+        name = self.classes[cls] if cls >= 0 else ""
+        return Decision(linear, angular, cls, name, probs, reason, nearest)
+
+    def _unusable(self) -> Decision:
+        self.stats.unusable += 1
+        self._last = (0.0, 0.0)
+        return Decision(0.0, 0.0, -1, "", _NO_PROBABILITIES, UNUSABLE_SCAN, math.inf)
+
+    def _vote(self, cls: int) -> int:
+        n = self.config.smoothing
+        if n == 1:
+            return cls
+        self._window[self._next] = cls
+        self._next = (self._next + 1) % n
+        self._filled = min(self._filled + 1, n)
+        if self._filled == 1:
+            return cls
+        votes = np.bincount(self._window[: self._filled], minlength=len(self.classes))
+        best = votes.max()
+        # Newest first; at most `smoothing` items, never per beam.
+        for k in range(1, self._filled + 1):
+            c = int(self._window[(self._next - k) % n])
+            if votes[c] == best:
+                return c
+        return cls  # unreachable
+
+    def _nearest_front(self, ranges: npt.NDArray[np.float32], geometry: ScanGeometry) -> float:
+        front = self._masks.get(geometry)
+        if front is None:
+            front = self._front_mask(geometry)
+        if not front.any:
+            return math.inf
+        sector = ranges[front.mask]
+        with np.errstate(invalid="ignore"):
+            valid = (sector >= geometry.range_min) & (sector <= geometry.range_max) & (sector > 0)
+        return float(sector[valid].min()) if valid.any() else math.inf
+
+    def _front_mask(self, geometry: ScanGeometry) -> _FrontMask:
+        angles = geometry.angle_min + np.arange(geometry.count) * geometry.angle_increment
+        wrapped = np.abs(np.mod(angles + math.pi, TWO_PI) - math.pi)
+        mask = wrapped <= self.config.stop_half_angle + 1e-9
+        front = _FrontMask(mask, bool(mask.any()))
+        if len(self._masks) >= 16:  # a sensor's geometry is fixed; bound it anyway
+            self._masks.clear()
+        self._masks[geometry] = front
+        return front
+
+    # -- the watchdog and the enable switch -------------------------------------------------
+
+    def reset(self) -> None:
+        """Forget the vote window and the held command (counters stay)."""
+        self._filled = 0
+        self._next = 0
+        self._last = (0.0, 0.0)
+
+    def stop(self, reason: str = STOPPED) -> Decision:
+        """Reset and return a zero command (for the watchdog or when disengaged)."""
+        self.reset()
+        return Decision(0.0, 0.0, -1, "", _NO_PROBABILITIES, reason, math.inf)
+
+
+__all__ = [
+    "LOW_CONFIDENCE",
+    "REASONS",
+    "STOPPED",
+    "STOP_ZONE",
+    "UNUSABLE_SCAN",
+    "ControlConfig",
+    "ControlStats",
+    "Controller",
+    "Decision",
+    "velocity_table",
+]

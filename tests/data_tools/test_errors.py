@@ -1,0 +1,174 @@
+"""Bad input: one line naming the file and the problem, exit 2, nothing under a final name."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from data_tools.bagwrite import BagWriter
+from data_tools.cli import main
+from tests.data_tools.bags import BAG_NAMES, MS, write_drive_bag
+
+
+def run_bad(capsys, tmp_path: Path, *args) -> str:
+    out = tmp_path / "out"
+    rc = main(["bag", *map(str, args), "-o", str(out), "--quiet"])
+    _, err = capsys.readouterr()
+    assert rc == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("aisra-extract: error: ")
+    assert "Traceback" not in err
+    assert not out.exists() or list(out.iterdir()) == []
+    return lines[0]
+
+
+def data_file(bag: Path) -> Path:
+    """The file holding a bag's messages: the .bag itself or the folder's .db3/.mcap."""
+    if bag.is_file():
+        return bag
+    return next(p for p in bag.iterdir() if p.suffix in (".db3", ".mcap"))
+
+
+def test_missing_path(tmp_path, capsys):
+    line = run_bad(capsys, tmp_path, tmp_path / "nope.bag")
+    assert "nope.bag: no such file or directory" in line
+
+
+def test_random_bytes(tmp_path, capsys):
+    junk = tmp_path / "junk.bag"
+    junk.write_bytes(np.random.default_rng(1).bytes(5000))
+    line = run_bad(capsys, tmp_path, junk)
+    assert "junk.bag" in line and "cannot open bag" in line
+
+
+def test_random_bytes_without_bag_suffix(tmp_path, capsys):
+    junk = tmp_path / "junk.dat"
+    junk.write_bytes(np.random.default_rng(2).bytes(5000))
+    assert "not a ROS bag" in run_bad(capsys, tmp_path, junk)
+
+
+def test_empty_folder(tmp_path, capsys):
+    (tmp_path / "empty").mkdir()
+    assert "empty folder" in run_bad(capsys, tmp_path, tmp_path / "empty")
+
+
+def test_folder_that_is_not_a_bag(tmp_path, capsys):
+    (tmp_path / "notabag").mkdir()
+    (tmp_path / "notabag" / "readme.txt").write_text("hello")
+    assert "notabag: not a ROS 2 bag folder (no metadata.yaml)" in run_bad(
+        capsys, tmp_path, tmp_path / "notabag"
+    )
+
+
+@pytest.mark.parametrize("fmt", ["rosbag1", "sqlite3", "mcap"])
+def test_empty_bag(tmp_path, capsys, fmt):
+    path = tmp_path / BAG_NAMES[fmt]
+    with BagWriter(path, fmt):  # type: ignore[arg-type]
+        pass
+    line = run_bad(capsys, tmp_path, path)
+    assert path.name in line and ("no messages" in line or "no scan topic" in line)
+
+
+@pytest.mark.parametrize("fraction", [0.02, 0.3, 0.6, 0.9])
+def test_truncated_bag(tmp_path, capsys, bag_format, fraction):
+    bag = write_drive_bag(tmp_path / BAG_NAMES[bag_format], bag_format, n_scans=200)
+    f = data_file(bag.path)
+    size = f.stat().st_size
+    with f.open("r+b") as fh:
+        fh.truncate(int(size * fraction))
+    line = run_bad(capsys, tmp_path, bag.path)
+    assert bag.path.name in line
+
+
+def test_corrupted_messages(tmp_path, capsys, bag_format):
+    bag = write_drive_bag(tmp_path / BAG_NAMES[bag_format], bag_format, n_scans=200)
+    f = data_file(bag.path)
+    data = bytearray(f.read_bytes())
+    rng = np.random.default_rng(3)
+    start = len(data) // 4
+    data[start : start + 20000] = rng.bytes(20000)
+    f.write_bytes(bytes(data))
+    line = run_bad(capsys, tmp_path, bag.path)
+    assert bag.path.name in line
+
+
+def test_no_scan_within_tolerance(tmp_path, capsys):
+    bag = write_drive_bag(
+        tmp_path / "far.bag", period=2000 * 1_000_000, label_offset_ns=900_000_000
+    )
+    line = run_bad(capsys, tmp_path, bag.path)
+    assert "far.bag: no scan was kept out of 45 read (45 no label within tolerance)" in line
+
+
+def test_missing_label_topic_lists_the_topics(tmp_path, capsys):
+    bag = write_drive_bag(tmp_path / "d.bag")
+    line = run_bad(capsys, tmp_path, bag.path, "--labels", "odom")
+    assert "no label topic '/odom'" in line
+    assert (
+        "/scan (sensor_msgs/msg/LaserScan, 45)" in line and "/joy (sensor_msgs/msg/Joy, 45)" in line
+    )
+
+
+def test_wrong_topic_type(tmp_path, capsys):
+    bag = write_drive_bag(tmp_path / "d.bag")
+    line = run_bad(capsys, tmp_path, bag.path, "--scan-topic", "/joy")
+    assert "scan topic '/joy' has type sensor_msgs/msg/Joy" in line
+
+
+def test_joystick_with_too_few_axes(tmp_path, capsys):
+    bag = write_drive_bag(tmp_path / "d.bag")
+    line = run_bad(capsys, tmp_path, bag.path, "--joy-linear-axis", "7")
+    assert "6 axes; axis 7 was asked for" in line
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["--test-size", "1.5"], "--test-size"),
+        (["--tolerance", "-1"], "--tolerance"),
+        (["--classes", "forward,upward"], "unknown class upward"),
+        (["--block-seconds", "0"], "--block-seconds"),
+        (["--deadzone", "nan"], "--deadzone"),
+        (["--split", "blocks", "--block-seconds", "100"], "time blocks"),
+    ],
+)
+def test_bad_options(tmp_path, capsys, args, needle):
+    bag = write_drive_bag(tmp_path / "d.bag")
+    assert needle in run_bad(capsys, tmp_path, bag.path, *args)
+
+
+def test_one_bad_bag_among_good_ones_writes_nothing(tmp_path, capsys):
+    good = write_drive_bag(tmp_path / "good.bag")
+    junk = tmp_path / "junk.bag"
+    junk.write_bytes(b"#ROSBAG V2.0\n" + b"\0" * 100)
+    assert "junk.bag" in run_bad(capsys, tmp_path, good.path, junk)
+
+
+def test_interrupted_run_leaves_no_final_file(tmp_path):
+    """Kill the process while it writes: no dataset.csv, no report.json."""
+    bag = write_drive_bag(tmp_path / "big.bag", n_scans=20000, classes=["forward", "left"])
+    out = tmp_path / "out"
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "data_tools.cli", "bag", str(bag.path), "-o", str(out), "--quiet"],
+        env=env,
+    )
+    # Wait until the staging file exists, then interrupt it hard.
+    for _ in range(600):
+        if out.exists() and any(out.iterdir()):
+            break
+        if proc.poll() is not None:
+            break
+        subprocess.run(["sleep", "0.05"], check=True)
+    proc.kill()
+    proc.wait()
+    finals = [p.name for p in out.iterdir() if not p.name.startswith(".")] if out.exists() else []
+    assert finals == [] or sorted(finals) == ["dataset.csv", "report.json", "scaler.json"]
+    shutil.rmtree(out, ignore_errors=True)
