@@ -100,9 +100,7 @@ def test_corrupted_messages(tmp_path, capsys, bag_format):
 
 
 def test_no_scan_within_tolerance(tmp_path, capsys):
-    bag = write_drive_bag(
-        tmp_path / "far.bag", period=2000 * 1_000_000, label_offset_ns=900_000_000
-    )
+    bag = write_drive_bag(tmp_path / "far.bag", period=2000 * MS, label_offset_ns=900 * MS)
     line = run_bad(capsys, tmp_path, bag.path)
     assert "far.bag: no scan was kept out of 45 read (45 no label within tolerance)" in line
 
