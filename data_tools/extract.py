@@ -253,19 +253,20 @@ def extract(
         )
 
     # Assemble the kept rows of every bag in bag order (one copy of the kept ranges).
-    x = np.empty((kept, options.beams), dtype=np.float32)
+    # Column-major, so that each range column is contiguous and goes to Arrow without a copy.
+    x = np.empty((options.beams, kept), dtype=np.float32).T
     stamps = np.empty(kept, dtype=np.int64)
     blocks_all = np.empty(kept, dtype=np.int64)
     cls_all = np.empty(kept, dtype=np.int64)
-    bag_col: list[str] = []
+    bag_index = np.empty(kept, dtype=np.int64)
     row = 0
-    for bag, keep, cls, blocks in parts:
+    for b, (bag, keep, cls, blocks) in enumerate(parts):
         n = len(keep)
         x[row : row + n] = bag.scans.ranges[keep]
         stamps[row : row + n] = bag.scans.stamps[keep]
         blocks_all[row : row + n] = blocks[keep]
         cls_all[row : row + n] = cls[keep]
-        bag_col.extend([bag.name] * n)
+        bag_index[row : row + n] = b
         row += n
     labels = np.asarray(CLASS_NAMES, dtype=object)[cls_all].astype(str)
     if options.split == "stratified":
@@ -303,7 +304,7 @@ def extract(
 
     data = {
         "stamp_ns": stamps,
-        "bag": bag_col,
+        "bag": np.asarray(names)[bag_index],
         "block": blocks_all,
         **dict(zip(range_columns(options.beams), x.T, strict=True)),
         "label": labels,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections import Counter
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -47,28 +48,35 @@ class ScanCollector:
         self.geometries: Counter[ScanGeometry] = Counter()
         self.unusable = 0
         self._geometry: ScanGeometry | None = None
+        self._key: tuple[float, float, int, float, float] | None = None
         self._raw: npt.NDArray[np.float32] = np.empty((0, 0), dtype=np.float32)
         self._pending = 0
 
-    def add(self, stamp_ns: int, msg: object) -> bool:
+    def add(self, stamp_ns: int, msg: Any) -> bool:
         """Add one sensor_msgs/LaserScan; False (and counted) if it cannot be used."""
-        geometry = ScanGeometry.from_msg(msg)
-        try:
-            geometry.check()
-        except ScanError:
+        ranges = msg.ranges
+        key = (msg.angle_min, msg.angle_increment, len(ranges), msg.range_min, msg.range_max)
+        if key != self._key:  # geometry changes are rare: check and set up only then
+            self._flush()
+            self._key = key
+            geometry = ScanGeometry.from_msg(msg)
+            try:
+                geometry.check()
+            except ScanError:
+                self._geometry = None
+            else:
+                self._geometry = geometry
+                if self._raw.shape[1] != geometry.count:
+                    self._raw = np.empty((self.block, geometry.count), dtype=np.float32)
+        if self._geometry is None:
             self.unusable += 1
             return False
-        if geometry != self._geometry:
-            self._flush()
-            self._geometry = geometry
-            if self._raw.shape[1] != geometry.count:
-                self._raw = np.empty((self.block, geometry.count), dtype=np.float32)
         if self.n + self._pending >= len(self.stamps):
             self._grow()
-        self._raw[self._pending] = msg.ranges  # type: ignore[attr-defined]
+        self._raw[self._pending] = ranges
         self.stamps[self.n + self._pending] = stamp_ns
         self._pending += 1
-        self.geometries[geometry] += 1
+        self.geometries[self._geometry] += 1
         if self._pending == self.block:
             self._flush()
         return True
