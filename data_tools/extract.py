@@ -22,7 +22,7 @@ from aisra.scan import DEFAULT_BEAMS, RANGE_MAX, InvalidValue, ScanGeometry
 from data_tools import bagread
 from data_tools.bagwrite import LASER_SCAN, TWIST
 from data_tools.labelsource import LABEL_TYPES, LabelCollector, LabelOptions
-from data_tools.scans import ScanBlock, ScanCollector
+from data_tools.scans import ScanBlock, ScanCollector, compact_rows
 from data_tools.split import SPLIT_KINDS, SplitKind, block_ids, block_split, stratified_split
 from data_tools.tables import range_columns, write_table
 
@@ -107,9 +107,8 @@ def read_bag(path: Path, name: str, options: ExtractOptions, quiet: bool) -> Bag
         scans = ScanCollector(
             max(n_scans, 1), beams=options.beams, invalid_value=options.invalid_value
         )
-        labels = LabelCollector(lo, path)
+        labels = LabelCollector(lo, path, sum(c.msgcount for c in label_conns))
         scan_ids = {c.id for c in scan_conns}
-        messages: Counter[str] = Counter()
         header = options.stamp == "header"
         total = n_scans + sum(c.msgcount for c in label_conns)
         with tqdm(
@@ -123,13 +122,13 @@ def read_bag(path: Path, name: str, options: ExtractOptions, quiet: bool) -> Bag
                     scans.add(stamp, msg)
                 else:
                     labels.add(stamp, msg, conn.msgtype)
-                messages[conn.topic] += 1
                 if i % 4096 == 4095:
                     bar.update(4096)
             bar.update(total - bar.n)
         duration = reader.duration / 1e9
     block = scans.finish()
-    return BagData(path, name, block, labels.frame(), dict(messages), duration)
+    messages = {options.scan_topic: len(block.stamps) + block.unusable, lo.topic_name: labels.n}
+    return BagData(path, name, block, labels.frame(), messages, duration)
 
 
 def match_labels(
@@ -193,40 +192,36 @@ def _histogram(labels: npt.NDArray[np.str_]) -> dict[str, int]:
     return {c: counts[c] for c in CLASS_NAMES if counts[c]}
 
 
-def fit_scaler(x: npt.NDArray[np.float32], chunk: int = 16384) -> dict[str, Any]:
+def fit_scaler(parts: list[npt.NDArray[np.float32]], chunk: int = 16384) -> dict[str, Any]:
     """scikit-learn's ``MinMaxScaler`` fitted chunk by chunk (bounded memory), as a dict."""
     from sklearn.preprocessing import MinMaxScaler
 
     from aisra.scaler import scaler_to_dict
 
     scaler = MinMaxScaler()
-    for start in range(0, len(x), chunk):
-        scaler.partial_fit(x[start : start + chunk])
+    for x in parts:
+        for start in range(0, len(x), chunk):
+            scaler.partial_fit(x[start : start + chunk])
     return scaler_to_dict(scaler)
 
 
-def extract(
-    paths: list[Path],
-    out_dir: Path,
-    options: ExtractOptions,
-    *,
-    quiet: bool = False,
-) -> dict[str, Any]:
-    """Run the whole extraction; returns the report (also written as ``report.json``)."""
-    options.check()
-    if not paths:
-        raise AisraError("no bag given")
-    names = _bag_names(paths)
-    bags = [read_bag(p, n, options, quiet) for p, n in zip(paths, names, strict=True)]
+@dataclass
+class _Kept:
+    """The rows of one bag that stay in the dataset."""
 
+    bag: BagData
+    keep: npt.NDArray[np.intp]
+    classes: npt.NDArray[np.int64]
+    blocks: npt.NDArray[np.int64]
+
+
+def _match_all(
+    bags: list[BagData], options: ExtractOptions, dropped: dict[str, int]
+) -> list[_Kept]:
     tolerance_ns = round(options.tolerance * 1e9)
-    keep_classes = (
-        set(parse_classes(options.classes)) if options.classes is not None else set(CLASS_NAMES)
-    )
-    keep_index = np.array([CLASS_INDEX[c] for c in CLASS_NAMES if c in keep_classes])
-    dropped = {DROP_NO_LABEL: 0, DROP_FILTERED: 0, DROP_UNUSABLE: 0}
-    parts: list[tuple[BagData, npt.NDArray[np.intp], npt.NDArray[np.int64], npt.NDArray[np.int64]]]
-    parts = []
+    wanted = set(options.classes) if options.classes is not None else set(CLASS_NAMES)
+    keep_index = np.array([CLASS_INDEX[c] for c in CLASS_NAMES if c in wanted])
+    kept = []
     block_offset = 0
     for bag in bags:
         s = bag.scans
@@ -240,9 +235,31 @@ def extract(
         start = int(s.stamps.min()) if len(s.stamps) else 0
         blocks = block_ids(s.stamps, start, options.block_seconds) + block_offset
         block_offset = int(blocks.max()) + 1 if len(blocks) else block_offset
-        parts.append((bag, keep, cls, blocks))
+        kept.append(_Kept(bag, keep, cls[keep], blocks[keep]))
+    return kept
+
+
+def extract(
+    paths: list[Path],
+    out_dir: Path,
+    options: ExtractOptions,
+    *,
+    quiet: bool = False,
+) -> dict[str, Any]:
+    """Run the whole extraction; returns the report (also written as ``report.json``)."""
+    options.check()
+    if not paths:
+        raise AisraError("no bag given")
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise AisraError("output path exists and is not a folder", out_dir)
+    names = _bag_names(paths)
+    bags = [read_bag(p, n, options, quiet) for p, n in zip(paths, names, strict=True)]
+
+    dropped = {DROP_NO_LABEL: 0, DROP_FILTERED: 0, DROP_UNUSABLE: 0}
+    parts = _match_all(bags, options, dropped)
     scans_read = sum(len(b.scans.stamps) + b.scans.unusable for b in bags)
-    kept = sum(len(p[1]) for p in parts)
+    kept = sum(len(p.keep) for p in parts)
     if kept == 0:
         reasons = ", ".join(f"{v} {k.replace('_', ' ')}" for k, v in dropped.items() if v)
         where = bags[0].path if len(bags) == 1 else f"{len(bags)} bags"
@@ -251,78 +268,69 @@ def extract(
             f"check --tolerance ({options.tolerance} s), --stamp and --classes",
             where,
         )
+    assert kept + sum(dropped.values()) == scans_read
 
-    # Assemble the kept rows of every bag in bag order (one copy of the kept ranges).
-    # Column-major, so that each range column is contiguous and goes to Arrow without a copy.
-    x = np.empty((options.beams, kept), dtype=np.float32).T
-    stamps = np.empty(kept, dtype=np.int64)
-    blocks_all = np.empty(kept, dtype=np.int64)
-    cls_all = np.empty(kept, dtype=np.int64)
-    bag_index = np.empty(kept, dtype=np.int64)
-    row = 0
-    for b, (bag, keep, cls, blocks) in enumerate(parts):
-        n = len(keep)
-        x[row : row + n] = bag.scans.ranges[keep]
-        stamps[row : row + n] = bag.scans.stamps[keep]
-        blocks_all[row : row + n] = blocks[keep]
-        cls_all[row : row + n] = cls[keep]
-        bag_index[row : row + n] = b
-        row += n
-    labels = np.asarray(CLASS_NAMES, dtype=object)[cls_all].astype(str)
+    class_names = np.asarray(CLASS_NAMES)
+    labels = class_names[np.concatenate([p.classes for p in parts])]
+    blocks = np.concatenate([p.blocks for p in parts])
     if options.split == "stratified":
         is_test = stratified_split(labels, options.test_size, options.seed)
     else:
-        is_test = block_split(labels, blocks_all, options.test_size, options.seed)
-    scaler = fit_scaler(x[~is_test])
-    split = np.where(is_test, "test", "train")
+        is_test = block_split(labels, blocks, options.test_size, options.seed)
 
-    invalid = np.concatenate([b.scans.invalid for b in bags])
-    report: dict[str, Any] = {
-        "bags": [
-            {
-                "path": str(b.path),
-                "name": b.name,
-                "duration_s": round(b.duration_s, 3),
-                "messages": b.messages,
-                "scan_rate_hz": _rate(b.scans.stamps),
-            }
-            for b in bags
-        ],
-        "messages_read": dict(sum((Counter(b.messages) for b in bags), Counter())),
-        "scans": {"read": scans_read, "kept": kept, "dropped": dropped},
-        "invalid_returns_per_scan": round(float(invalid.mean()), 3) if len(invalid) else 0.0,
-        "classes": [c for c in CLASS_NAMES if c in set(labels.tolist())],
-        "splits": {
-            "train": _histogram(labels[~is_test]),
-            "test": _histogram(labels[is_test]),
-        },
-        "geometry": _geometry_report(bags),
-        "preprocessing": {"beams": options.beams, "invalid_value": options.invalid_value},
-        "options": _options_dict(options),
-    }
-    assert kept + sum(dropped.values()) == scans_read
-
-    data = {
-        "stamp_ns": stamps,
-        "bag": np.asarray(names)[bag_index],
-        "block": blocks_all,
-        **dict(zip(range_columns(options.beams), x.T, strict=True)),
-        "label": labels,
-        "split": split,
-    }
     ext = options.format
-    out_dir = Path(out_dir)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise AisraError("output path exists and is not a folder", out_dir)
     with Staging() as stage:
-        dataset_path = out_dir / f"dataset.{ext}"
-        tmp = stage.path(dataset_path)
-        write_table(data, tmp, ext)
-        report["files"] = {"dataset": dataset_path.name, "scaler": "scaler.json"}
-        report["dataset_sha256"] = sha256_file(tmp)
-        if options.per_topic:
+        files = {"dataset": f"dataset.{ext}", "scaler": "scaler.json"}
+        if options.per_topic:  # before the dropped rows are squeezed out
             _write_per_topic(bags, out_dir, stage, ext)
-            report["files"] |= {"scans": f"scans.{ext}", "labels": f"labels.{ext}"}
+            files |= {"scans": f"scans.{ext}", "labels": f"labels.{ext}"}
+        tables, train_parts, row = [], [], 0
+        for p in parts:
+            n = compact_rows(p.bag.scans.ranges, p.keep)
+            x = p.bag.scans.ranges[:n]
+            test = is_test[row : row + n]
+            train_parts.append(x[~test])
+            tables.append(
+                {
+                    "stamp_ns": p.bag.scans.stamps[p.keep],
+                    "bag": np.full(n, p.bag.name),
+                    "block": p.blocks,
+                    **dict(zip(range_columns(options.beams), x.T, strict=True)),
+                    "label": labels[row : row + n],
+                    "split": np.where(test, "test", "train"),
+                }
+            )
+            row += n
+        scaler = fit_scaler(train_parts)
+        del train_parts
+        dataset = stage.path(out_dir / files["dataset"])
+        write_table(tables, dataset, ext)
+        invalid = np.concatenate([b.scans.invalid for b in bags])
+        report: dict[str, Any] = {
+            "bags": [
+                {
+                    "path": str(b.path),
+                    "name": b.name,
+                    "duration_s": round(b.duration_s, 3),
+                    "messages": b.messages,
+                    "scan_rate_hz": _rate(b.scans.stamps),
+                }
+                for b in bags
+            ],
+            "messages_read": dict(sum((Counter(b.messages) for b in bags), Counter())),
+            "scans": {"read": scans_read, "kept": kept, "dropped": dropped},
+            "invalid_returns_per_scan": round(float(invalid.mean()), 3) if len(invalid) else 0.0,
+            "classes": [c for c in CLASS_NAMES if c in set(labels.tolist())],
+            "splits": {
+                "train": _histogram(labels[~is_test]),
+                "test": _histogram(labels[is_test]),
+            },
+            "geometry": _geometry_report(bags),
+            "preprocessing": {"beams": options.beams, "invalid_value": options.invalid_value},
+            "options": _options_dict(options),
+            "files": files,
+            "dataset_sha256": sha256_file(dataset),
+        }
         write_json(stage.path(out_dir / "scaler.json"), scaler)
         write_json(stage.path(out_dir / "report.json"), report)
         stage.commit()
@@ -331,27 +339,25 @@ def extract(
 
 def _write_per_topic(bags: list[BagData], out_dir: Path, stage: Staging, ext: str) -> None:
     """``scans`` (every usable scan read) and ``labels`` (raw label fields), keyed by stamp."""
-    n = sum(len(b.scans.stamps) for b in bags)
     beams = bags[0].scans.ranges.shape[1]
-    ranges = np.concatenate([b.scans.ranges for b in bags]) if n else np.zeros((0, beams))
-    scans = {
-        "stamp_ns": np.concatenate([b.scans.stamps for b in bags]),
-        "bag": [b.name for b in bags for _ in range(len(b.scans.stamps))],
-        **dict(zip(range_columns(beams), ranges.T, strict=True)),
-    }
+    scans = [
+        {
+            "stamp_ns": b.scans.stamps,
+            "bag": np.full(len(b.scans.stamps), b.name),
+            **dict(zip(range_columns(beams), b.scans.ranges.T, strict=True)),
+        }
+        for b in bags
+    ]
     write_table(scans, stage.path(out_dir / f"scans.{ext}"), ext)
     frames = []
     for b in bags:
         f = b.labels.copy()
         f.insert(1, "bag", b.name)
-        f["label"] = np.asarray(CLASS_NAMES, dtype=object)[f.pop("class_index").to_numpy()]
+        f["label"] = np.asarray(CLASS_NAMES)[f.pop("class_index").to_numpy()]
         frames.append(f)
     labels = pd.concat(frames, ignore_index=True)
-    write_table(
-        {k: labels[k].to_numpy() for k in labels.columns},
-        stage.path(out_dir / f"labels.{ext}"),
-        ext,
-    )
+    columns = {k: labels[k].to_numpy() for k in labels.columns}
+    write_table([columns], stage.path(out_dir / f"labels.{ext}"), ext)
 
 
 def _options_dict(options: ExtractOptions) -> dict[str, Any]:

@@ -66,52 +66,67 @@ def _twist_values(twist: Any) -> tuple[float, ...]:
 
 
 class LabelCollector:
-    """Gathers one bag's label messages; :meth:`frame` classifies them all at once."""
+    """Gathers one bag's label messages into arrays; :meth:`frame` classifies them all at once."""
 
-    def __init__(self, options: LabelOptions, path: Path | str) -> None:
+    def __init__(self, options: LabelOptions, path: Path | str, capacity: int = 1024) -> None:
         self.options = options
         self.path = path
-        self.stamps: list[int] = []
-        self.rows: list[Any] = []
+        self.n = 0
+        self.stamps = np.empty(max(capacity, 1), dtype=np.int64)
+        width = 0 if options.kind == "joy" else len(_TWIST_FIELDS)
+        self.values = np.full((len(self.stamps), width), np.nan, dtype=np.float64)
+        self.lengths = np.zeros(len(self.stamps), dtype=np.int64)  # axes per Joy message
 
     def add(self, t_ns: int, msg: Any, msgtype: str) -> None:
-        self.stamps.append(t_ns)
+        if self.n == len(self.stamps):
+            self._grow(rows=len(self.stamps))
         if msgtype == JOY:
-            self.rows.append(np.asarray(msg.axes, dtype=np.float32))
+            axes = msg.axes
+            if len(axes) > self.values.shape[1]:
+                self._grow(cols=len(axes) - self.values.shape[1])
+            self.values[self.n, : len(axes)] = axes
+            self.lengths[self.n] = len(axes)
         elif msgtype == TWIST:
-            self.rows.append(_twist_values(msg))
+            self.values[self.n] = _twist_values(msg)
         elif msgtype == TWIST_STAMPED:
-            self.rows.append(_twist_values(msg.twist))
+            self.values[self.n] = _twist_values(msg.twist)
         else:  # ODOMETRY
-            self.rows.append(_twist_values(msg.twist.twist))
+            self.values[self.n] = _twist_values(msg.twist.twist)
+        self.stamps[self.n] = t_ns
+        self.n += 1
+
+    def _grow(self, rows: int = 0, cols: int = 0) -> None:
+        r, c = self.values.shape
+        values = np.full((r + rows, c + cols), np.nan, dtype=np.float64)
+        values[:r, :c] = self.values
+        self.values = values
+        if rows:
+            self.stamps = np.concatenate([self.stamps, np.empty(rows, np.int64)])
+            self.lengths = np.concatenate([self.lengths, np.zeros(rows, np.int64)])
 
     def frame(self) -> pd.DataFrame:
         """``stamp_ns``, ``class_index`` and the raw fields, sorted by stamp."""
         o = self.options
-        stamps = np.asarray(self.stamps, dtype=np.int64)
+        n = self.n
+        values = self.values[:n]
         raw: dict[str, npt.NDArray[Any]]
         if o.kind == "joy":
-            width = max((len(a) for a in self.rows), default=0)
             need = max(o.linear_axis, o.angular_axis) + 1
-            short = next((i for i, a in enumerate(self.rows) if len(a) < need), None)
-            if short is not None:
+            short = np.flatnonzero(self.lengths[:n] < need)
+            if len(short):
                 raise AisraError(
-                    f"a joystick message on {o.topic_name} has {len(self.rows[short])} axes; "
+                    f"a joystick message on {o.topic_name} has {self.lengths[short[0]]} axes; "
                     f"axis {need - 1} was asked for (--joy-linear-axis/--joy-angular-axis)",
                     self.path,
                 )
-            axes = np.full((len(self.rows), width), np.nan, dtype=np.float32)
-            for i, a in enumerate(self.rows):
-                axes[i, : len(a)] = a
             classes = classify_joy(
-                axes if len(axes) else np.zeros((0, need)),
+                values if n else np.zeros((0, need)),
                 linear_axis=o.linear_axis,
                 angular_axis=o.angular_axis,
                 deadzone=o.deadzone,
             )
-            raw = {f"axis_{k}": axes[:, k] for k in range(width)}
+            raw = {f"axis_{k}": values[:, k].astype(np.float32) for k in range(values.shape[1])}
         else:
-            values = np.asarray(self.rows, dtype=np.float64).reshape(-1, len(_TWIST_FIELDS))
             classes = classify_motion(
                 values[:, 0],
                 values[:, 5],
@@ -119,5 +134,5 @@ class LabelCollector:
                 angular_threshold=o.angular_threshold,
             )
             raw = {name: values[:, k] for k, name in enumerate(_TWIST_FIELDS)}
-        df = pd.DataFrame({"stamp_ns": stamps, "class_index": classes, **raw})
+        df = pd.DataFrame({"stamp_ns": self.stamps[:n], "class_index": classes, **raw})
         return df.sort_values("stamp_ns", kind="stable", ignore_index=True)

@@ -1,4 +1,8 @@
-"""Collecting a bag's scans into one preallocated array, preprocessed block by block."""
+"""Collecting a bag's scans into one preallocated array, preprocessed block by block.
+
+The array is column-major (one contiguous run per beam), so that its columns go to Arrow, CSV and
+Parquet without a copy, and rows that are dropped are squeezed out in place.
+"""
 
 from __future__ import annotations
 
@@ -41,7 +45,7 @@ class ScanCollector:
         self.beams = beams
         self.invalid_value = invalid_value
         self.block = block
-        self.out = np.empty((capacity, beams), dtype=np.float32)
+        self.out = _column_major(capacity, beams)
         self.stamps = np.empty(capacity, dtype=np.int64)
         self.invalid = np.empty(capacity, dtype=np.int64)
         self.n = 0
@@ -51,6 +55,12 @@ class ScanCollector:
         self._key: tuple[float, float, int, float, float] | None = None
         self._raw: npt.NDArray[np.float32] = np.empty((0, 0), dtype=np.float32)
         self._pending = 0
+        self._same = 0  # scans of the current geometry not yet in ``geometries``
+
+    def _count_geometry(self) -> None:
+        if self._geometry is not None and self._same:
+            self.geometries[self._geometry] += self._same
+        self._same = 0
 
     def add(self, stamp_ns: int, msg: Any) -> bool:
         """Add one sensor_msgs/LaserScan; False (and counted) if it cannot be used."""
@@ -58,6 +68,7 @@ class ScanCollector:
         key = (msg.angle_min, msg.angle_increment, len(ranges), msg.range_min, msg.range_max)
         if key != self._key:  # geometry changes are rare: check and set up only then
             self._flush()
+            self._count_geometry()
             self._key = key
             geometry = ScanGeometry.from_msg(msg)
             try:
@@ -76,7 +87,7 @@ class ScanCollector:
         self._raw[self._pending] = ranges
         self.stamps[self.n + self._pending] = stamp_ns
         self._pending += 1
-        self.geometries[self._geometry] += 1
+        self._same += 1
         if self._pending == self.block:
             self._flush()
         return True
@@ -84,7 +95,9 @@ class ScanCollector:
     def _grow(self) -> None:
         # The message count in a bag's index was low (it happens with damaged indexes).
         extra = max(self.block, len(self.stamps) // 2)
-        self.out = np.concatenate([self.out, np.empty((extra, self.beams), np.float32)])
+        out = _column_major(len(self.stamps) + extra, self.beams)
+        out[: self.n] = self.out[: self.n]
+        self.out = out
         self.stamps = np.concatenate([self.stamps, np.empty(extra, np.int64)])
         self.invalid = np.concatenate([self.invalid, np.empty(extra, np.int64)])
 
@@ -103,6 +116,7 @@ class ScanCollector:
 
     def finish(self) -> ScanBlock:
         self._flush()
+        self._count_geometry()
         n = self.n
         return ScanBlock(
             stamps=self.stamps[:n],
@@ -111,3 +125,18 @@ class ScanCollector:
             geometries=self.geometries,
             unusable=self.unusable,
         )
+
+
+def _column_major(rows: int, beams: int) -> npt.NDArray[np.float32]:
+    return np.empty((beams, rows), dtype=np.float32).T
+
+
+def compact_rows(a: npt.NDArray[np.float32], keep: npt.NDArray[np.intp], chunk: int = 4096) -> int:
+    """Move rows ``keep`` (ascending) to the front of ``a`` in place; return how many.
+
+    Works chunk by chunk, so the extra memory is one chunk, not a copy of the kept rows.
+    """
+    for start in range(0, len(keep), chunk):
+        idx = keep[start : start + chunk]
+        a[start : start + len(idx)] = a[idx]  # keep[j] >= j: never overwrites a row still to move
+    return len(keep)

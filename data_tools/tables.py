@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -20,9 +20,12 @@ def range_columns(beams: int) -> list[str]:
     return [f"{RANGE_PREFIX}{i}" for i in range(beams)]
 
 
-def write_table(columns: Mapping[str, Any], path: Path, fmt: str) -> None:
-    """Write named columns (numpy arrays or lists) to ``path`` as ``csv`` or ``parquet``."""
-    table = pa.table(dict(columns))
+def write_table(parts: Sequence[Mapping[str, Any]], path: Path, fmt: str) -> None:
+    """Write parts of one table (named numpy columns) one after another, as CSV or Parquet.
+
+    Contiguous numpy columns go to Arrow without a copy; the parts are not concatenated.
+    """
+    table = pa.concat_tables([pa.table(dict(p)) for p in parts])
     if fmt == "csv":
         pa_csv.write_csv(table, path, pa_csv.WriteOptions(quoting_style="needed"))
     elif fmt == "parquet":
