@@ -63,9 +63,13 @@ class BagWriter:
             raise AisraError(f"unknown bag format {self.format!r}", path)
         if self.path.exists():
             raise AisraError("exists already; not overwriting", path)
-        self._tmp = self.path.with_name(f".{self.path.name}.part")
-        if self._tmp.exists():
-            _remove(self._tmp)
+        # rosbags names a ROS 2 bag's files after its folder, so the bag is written under its
+        # own name inside a hidden staging folder and moved out when complete.
+        self._stage = self.path.with_name(f".{self.path.name}.part")
+        if self._stage.exists():
+            _remove(self._stage)
+        self._stage.mkdir(parents=True)
+        self._tmp = self._stage / self.path.name
         self.is_ros1 = self.format == "rosbag1"
         self.typestore = get_typestore(Stores.ROS1_NOETIC if self.is_ros1 else Stores.ROS2_JAZZY)
         self._writer: Writer1 | Writer2
@@ -94,12 +98,13 @@ class BagWriter:
     def close(self) -> None:
         self._writer.close()
         self._tmp.rename(self.path)
+        self._stage.rmdir()
 
     def abort(self) -> None:
         try:
             self._writer.close()
         finally:
-            _remove(self._tmp)
+            _remove(self._stage)
 
     def write(self, topic: str, msgtype: str, timestamp_ns: int, msg: Any) -> None:
         """Append ``msg`` on ``topic`` with receive time ``timestamp_ns``."""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sqlite3
 
 import numpy as np
 import pandas as pd
@@ -215,3 +216,16 @@ def test_several_bags_keep_their_names_and_distinct_blocks(tmp_path, capsys):
     blocks = df.groupby("bag")["block"].agg(set)
     assert not blocks["a.bag"] & blocks["b_mcap"]
     assert report["messages_read"] == {"/scan": 200, "/joy": 200}
+
+
+def test_ros2_bag_without_type_definitions_uses_the_jazzy_typestore(tmp_path, capsys):
+    """Bags from older rosbag2 versions carry no message definitions."""
+    bag = write_drive_bag(tmp_path / "humble", "sqlite3")
+    db = next(bag.path.glob("*.db3"))
+    assert db.name == "humble.db3"
+    with sqlite3.connect(db) as conn:
+        conn.execute("DELETE FROM message_definitions")
+    rc, _, err = extract(capsys, bag.path, "-o", tmp_path / "o")
+    assert rc == 0, err
+    df, _, _ = load(tmp_path / "o")
+    assert [bag.classes[scan_index(v)] for v in df["range_0"]] == df["label"].tolist()
