@@ -28,6 +28,8 @@ G360 = fixtures.canonical_geometry(360)
 # A 720-beam scan starting behind the robot, and a 180° scan centred ahead.
 G720 = ScanGeometry(-math.pi, 2 * math.pi / 720, 720, 0.12, 3.5)
 G180 = ScanGeometry(-math.pi / 2, math.pi / 180, 181, 0.12, 3.5)
+# A scanner mounted upside down: beams run clockwise.
+GCW = ScanGeometry(math.pi, -2 * math.pi / 360, 360, 0.12, 3.5)
 FRONT_CLASSES = [c for c in CLASS_NAMES if math.cos(fixtures.class_bearing(c)) > 0.2]
 
 
@@ -59,10 +61,12 @@ def test_each_class_gets_its_velocity(policy: OnnxPolicy, name: str) -> None:
     assert math.isclose(float(d.probabilities.sum()), 1.0, rel_tol=1e-4)
 
 
-@pytest.mark.parametrize("geometry", [G720, G180], ids=["720-beams", "180-degrees"])
+@pytest.mark.parametrize(
+    "geometry", [G720, G180, GCW], ids=["720-beams", "180-degrees", "clockwise"]
+)
 def test_other_sensors_are_resampled(policy: OnnxPolicy, geometry: ScanGeometry) -> None:
     c = Controller(policy)
-    names = CLASS_NAMES if geometry is G720 else FRONT_CLASSES
+    names = FRONT_CLASSES if geometry is G180 else CLASS_NAMES
     got = [c.step(scan(n, geometry), geometry).class_name for n in names]
     assert got == list(names)
 
@@ -72,7 +76,9 @@ def all_forward() -> ControlConfig:
     return ControlConfig(velocities={n: (0.1, 0.3) for n in CLASS_NAMES})
 
 
-@pytest.mark.parametrize("geometry", [G360, G720, G180], ids=["360", "720", "180"])
+@pytest.mark.parametrize(
+    "geometry", [G360, G720, G180, GCW], ids=["360", "720", "180", "clockwise"]
+)
 def test_stop_zone_suppresses_forward_motion(policy: OnnxPolicy, geometry: ScanGeometry) -> None:
     c = Controller(policy, all_forward())
     r = scan("left", geometry)

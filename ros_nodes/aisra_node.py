@@ -1,0 +1,290 @@
+"""``aisra-node``: the rclpy node ``aisra_inference`` that drives from an ONNX policy.
+
+``scan`` (sensor_msgs/LaserScan, sensor-data QoS) in; ``cmd_vel`` (geometry_msgs/Twist, or
+TwistStamped with ``use_stamped``) out; ``~/enable`` (std_srvs/SetBool); ``~/prediction`` (see
+:mod:`ros_nodes.prediction`); ``/diagnostics``. The decisions are
+:class:`aisra.control.Controller`'s; this module is only the ROS plumbing around it.
+Runtime imports: numpy, onnxruntime, rclpy, the message packages and ``aisra``.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import rclpy
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Twist, TwistStamped
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.duration import Duration
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import qos_profile_sensor_data
+from rclpy.signals import SignalHandlerOptions
+from sensor_msgs.msg import LaserScan
+from std_srvs.srv import SetBool
+
+from aisra.control import UNUSABLE_SCAN, Controller, Decision
+from aisra.errors import AisraError
+from aisra.labels import CLASS_NAMES
+from aisra.policy import OnnxPolicy
+from aisra.scan import ScanGeometry
+from ros_nodes.params import DEFAULTS, DESCRIPTIONS, VELOCITY_PREFIX, NodeSettings, read_settings
+from ros_nodes.prediction import prediction_msg
+from ros_nodes.stats import LatencyWindow
+
+NODE_NAME = "aisra_inference"
+READY_MESSAGE = "aisra_inference ready"
+DIAGNOSTIC_NAME = "aisra_inference: inference"
+
+
+class InferenceNode(Node):
+    """The node. Build it with :func:`create_node`; a bad parameter or model raises AisraError."""
+
+    def __init__(self, **node_kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **node_kwargs)
+        self.settings = self._declare_and_read()
+        s = self.settings
+        self.policy = OnnxPolicy(s.model_dir, s.providers, s.intra_op_threads)
+        self.controller = Controller(self.policy, s.control)
+        self.sha256 = self.policy.meta.onnx_sha256
+        self.enabled = s.start_enabled
+        self.watchdog_events = 0
+        self.scan_errors = 0
+        self.watchdog_tripped = False
+        self._geometry_key: tuple[float, float, int, float, float] | None = None
+        self._geometry: ScanGeometry | None = None
+        self._latency = LatencyWindow()
+        self._window_scans = 0
+        self._window_unusable = 0
+        self._window_start = time.monotonic()
+
+        cmd_type = TwistStamped if s.use_stamped else Twist
+        self.cmd_pub = self.create_publisher(cmd_type, "cmd_vel", 10)
+        self.prediction_pub = self.create_publisher(DiagnosticArray, "~/prediction", 10)
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.scan_sub = self.create_subscription(
+            LaserScan, "scan", self._on_scan, qos_profile_sensor_data
+        )
+        self.enable_srv = self.create_service(SetBool, "~/enable", self._on_enable)
+        # Reset on every scan, so it fires scan_timeout after the last one (and every
+        # scan_timeout after that while none arrive).
+        self.watchdog = self.create_timer(s.scan_timeout, self._on_watchdog)
+        self.diagnostics_timer = self.create_timer(s.diagnostics_period, self._on_diagnostics)
+
+        unused = sorted(set(s.control.velocities) - set(self.policy.classes))
+        if unused:
+            self.get_logger().warning(
+                f"velocity override(s) for {', '.join(unused)} unused: the model has no such class"
+            )
+        cmd_kind = "TwistStamped" if s.use_stamped else "Twist"
+        c = s.control
+        self.get_logger().info(
+            f"{READY_MESSAGE}: model {s.model_dir} classes {','.join(self.policy.classes)} "
+            f"beams {self.policy.meta.beams} sha256 {self.sha256} "
+            f"providers {','.join(self.policy.providers)}; "
+            f"{self.scan_sub.topic_name} -> {self.cmd_pub.topic_name} ({cmd_kind}); "
+            f"stop zone {c.stop_distance:g} m within ±{c.stop_half_angle:.4g} rad; "
+            f"watchdog {s.scan_timeout:g} s; {'enabled' if self.enabled else 'disengaged'}"
+        )
+
+    # -- parameters ------------------------------------------------------------------------
+
+    def _declare_and_read(self) -> NodeSettings:
+        try:
+            for name, default in DEFAULTS.items():
+                self.declare_parameter(
+                    name, default, ParameterDescriptor(description=DESCRIPTIONS[name])
+                )
+            overrides: dict[str, Any] = {}
+            for cls in CLASS_NAMES:
+                name = VELOCITY_PREFIX + cls
+                p = self.declare_parameter(
+                    name,
+                    Parameter.Type.DOUBLE_ARRAY,
+                    ParameterDescriptor(description=f"[linear, angular] for class {cls}"),
+                )
+                if p.type_ != Parameter.Type.NOT_SET:
+                    overrides[cls] = p.value
+        except ParameterException as e:
+            text = str(e.args[0]) if e.args else str(e)
+            if "expecting type 'DOUBLE" in text:
+                text += " (write doubles with a decimal point: 1.0, not 1)"
+            raise AisraError(f"bad parameter: {text}") from None
+        return read_settings(lambda n: self.get_parameter(n).value, overrides)
+
+    # -- the scan path ---------------------------------------------------------------------
+
+    def _scan_geometry(self, msg: LaserScan) -> ScanGeometry:
+        key = (msg.angle_min, msg.angle_increment, len(msg.ranges), msg.range_min, msg.range_max)
+        if key != self._geometry_key or self._geometry is None:
+            self._geometry_key = key
+            self._geometry = ScanGeometry.from_msg(msg)
+        return self._geometry
+
+    def _on_scan(self, msg: LaserScan) -> None:
+        t0 = time.perf_counter_ns()
+        self.watchdog.reset()
+        if self.watchdog_tripped:
+            self.watchdog_tripped = False
+            self.get_logger().info("scans resumed")
+        ranges = msg.ranges
+        r = (
+            np.frombuffer(ranges, dtype=np.float32)
+            if getattr(ranges, "typecode", None) == "f"
+            else np.asarray(ranges, dtype=np.float32)
+        )
+        try:
+            decision = self.controller.step(r, self._scan_geometry(msg))
+        except Exception as e:  # never let one scan kill the node (and its watchdog)
+            self.scan_errors += 1
+            self.get_logger().error(
+                f"scan callback failed, stopping: {type(e).__name__}: {e}",
+                throttle_duration_sec=5.0,
+            )
+            decision = self.controller.stop(UNUSABLE_SCAN)
+        if self.enabled:
+            self._publish_cmd(decision.linear, decision.angular, msg.header.stamp)
+        # Latency: scan callback to command published (the prediction is bookkeeping).
+        self._latency.add(time.perf_counter_ns() - t0)
+        self._window_scans += 1
+        self._window_unusable += decision.reason == UNUSABLE_SCAN
+        if self.prediction_pub.get_subscription_count() > 0:
+            self.prediction_pub.publish(
+                prediction_msg(decision, msg.header.stamp, self.policy.classes, self.sha256)
+            )
+
+    def _publish_cmd(self, linear: float, angular: float, stamp: Time | None = None) -> None:
+        if self.settings.use_stamped:
+            msg = TwistStamped()
+            msg.header.stamp = stamp if stamp is not None else self.get_clock().now().to_msg()
+            msg.header.frame_id = self.settings.frame_id
+            twist = msg.twist
+        else:
+            msg = Twist()
+            twist = msg
+        twist.linear.x = linear
+        twist.angular.z = angular
+        self.cmd_pub.publish(msg)
+
+    def publish_stop(self) -> Decision:
+        """Publish a zero velocity (stamped now) and reset the controller."""
+        decision = self.controller.stop()
+        self._publish_cmd(0.0, 0.0)
+        return decision
+
+    # -- watchdog, enable, diagnostics -----------------------------------------------------
+
+    def _on_watchdog(self) -> None:
+        if not self.watchdog_tripped:
+            self.watchdog_tripped = True
+            self.watchdog_events += 1
+            self.get_logger().warning(
+                f"watchdog: no scan on {self.scan_sub.topic_name} for "
+                f"{self.settings.scan_timeout:g} s, stopping until scans resume"
+            )
+        if self.enabled:
+            self.publish_stop()
+        else:
+            self.controller.reset()
+
+    def _on_enable(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
+        was = self.enabled
+        self.enabled = bool(request.data)
+        self.controller.reset()
+        if was and not self.enabled:
+            self.publish_stop()
+        state = "engaged" if self.enabled else "disengaged"
+        self.get_logger().info(state if was != self.enabled else f"already {state}")
+        response.success = True
+        response.message = state
+        return response
+
+    def _on_diagnostics(self) -> None:
+        now = time.monotonic()
+        elapsed = max(now - self._window_start, 1e-9)
+        lat = self._latency.take()
+        stats = self.controller.stats
+        if self.watchdog_tripped:
+            level, message = DiagnosticStatus.WARN, "no scans (watchdog)"
+        elif self._window_unusable:
+            level, message = DiagnosticStatus.WARN, "rejecting unusable scans"
+        else:
+            level, message = DiagnosticStatus.OK, "driving" if self.enabled else "disengaged"
+        values = {
+            "scan_rate_hz": f"{self._window_scans / elapsed:.2f}",
+            "latency_p50_ms": f"{lat.p50_ms:.3f}",
+            "latency_p99_ms": f"{lat.p99_ms:.3f}",
+            "scans": str(stats.scans),
+            "scans_rejected": str(stats.unusable),
+            "stop_zone_events": str(stats.stop_zone),
+            "low_confidence_events": str(stats.low_confidence),
+            "watchdog_events": str(self.watchdog_events),
+            "scan_errors": str(self.scan_errors),
+            "enabled": str(self.enabled).lower(),
+            "model_sha256": self.sha256,
+            "classes": ",".join(self.policy.classes),
+            "providers": ",".join(self.policy.providers),
+        }
+        status = DiagnosticStatus(
+            level=level, name=DIAGNOSTIC_NAME, message=message, hardware_id=self.sha256
+        )
+        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.status = [status]
+        self.diagnostics_pub.publish(msg)
+        self._window_start = now
+        self._window_scans = 0
+        self._window_unusable = 0
+
+
+def create_node(**node_kwargs: Any) -> InferenceNode:
+    """Build the node (rclpy must be initialised); raise AisraError on a bad start-up."""
+    return InferenceNode(**node_kwargs)
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the node until SIGINT/SIGTERM, then publish a zero velocity and exit 0.
+
+    Exit 2 with one fatal log line on a bad start-up.
+    """
+    # Our own handlers (not rclpy's, which would shut the context down before we can say stop).
+    rclpy.init(
+        args=list(sys.argv if argv is None else argv),
+        signal_handler_options=SignalHandlerOptions.NO,
+    )
+    signal.signal(signal.SIGINT, _interrupt)
+    signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        node = create_node()
+    except AisraError as e:
+        rclpy.logging.get_logger(NODE_NAME).fatal(f"cannot start: {e}")
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if rclpy.ok() and node.enabled:
+            node.publish_stop()
+            node.cmd_pub.wait_for_all_acked(Duration(seconds=0.5))
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,43 @@
+# Every parameter of the aisra_inference node, with its default.
+# aisra-node --ros-args --params-file ros_nodes/config/aisra.yaml -p model_dir:=/path/to/model
+# (a -p on the command line overrides this file). Units: m, rad, s, m/s, rad/s.
+/**:
+  ros__parameters:
+    # directory holding model.onnx and model.json (required)
+    model_dir: ""
+    # onnxruntime execution providers in order of preference
+    providers: ["CPUExecutionProvider"]
+    # onnxruntime intra-op threads (0: onnxruntime's default)
+    intra_op_threads: 1
+    # publish geometry_msgs/TwistStamped (stamped with the scan's stamp)
+    use_stamped: false
+    # frame_id of a TwistStamped
+    frame_id: "base_link"
+    # factor on every class's linear velocity
+    linear_scale: 1.0
+    # factor on every class's angular velocity
+    angular_scale: 1.0
+    # m; a valid return nearer than this in the front sector stops forward motion
+    stop_distance: 0.2
+    # rad; half-width of the front sector of the stop zone (0.5236 = 30°)
+    stop_half_angle: 0.5235987755982988  # 30°
+    # s without a scan before the watchdog publishes a zero velocity
+    scan_timeout: 0.5
+    # below this top probability the node stops or holds
+    min_confidence: 0.0
+    # 'stop' or 'hold' (the last command) below min_confidence
+    low_confidence: "stop"
+    # majority vote over the last N predictions (1: off)
+    smoothing: 1
+    # m/s; |linear| is clamped to this
+    max_linear: 0.22
+    # rad/s; |angular| is clamped to this
+    max_angular: 2.84
+    # drive from start-up (else wait for ~/enable)
+    start_enabled: true
+    # s between /diagnostics messages
+    diagnostics_period: 1.0
+    # Per-class [linear, angular] overrides of model.json's velocities (doubles), e.g.:
+    # velocities:
+    #   forward: [0.15, 0.0]
+    #   left: [0.0, 1.0]

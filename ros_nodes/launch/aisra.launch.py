@@ -1,0 +1,53 @@
+"""Launch the AISRA inference node: ``ros2 launch aisra_ros aisra.launch.py model_dir:=DIR``.
+
+Arguments: ``model_dir`` (required), ``params_file`` (default: this package's
+config/aisra.yaml), ``use_stamped`` (true for a TurtleBot3 on Jazzy), ``scan_topic`` and
+``cmd_vel_topic`` (remaps of ``scan`` and ``cmd_vel``), ``namespace``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
+
+# share/aisra_ros/launch/ → share/aisra_ros/config/ (also right in the source tree).
+DEFAULT_PARAMS = str(Path(__file__).resolve().parent.parent / "config" / "aisra.yaml")
+
+
+def generate_launch_description() -> LaunchDescription:
+    args = {
+        "model_dir": ("", "directory holding model.onnx and model.json"),
+        "params_file": (DEFAULT_PARAMS, "YAML file of node parameters"),
+        "use_stamped": ("false", "publish TwistStamped (TurtleBot3 on Jazzy: true)"),
+        "scan_topic": ("scan", "LaserScan topic the node reads"),
+        "cmd_vel_topic": ("cmd_vel", "velocity topic the node drives"),
+        "namespace": ("", "namespace of the node"),
+    }
+    declared = [
+        DeclareLaunchArgument(name, default_value=default, description=text)
+        for name, (default, text) in args.items()
+    ]
+    node = Node(
+        package="aisra_ros",
+        executable="aisra_node",
+        name="aisra_inference",
+        namespace=LaunchConfiguration("namespace"),
+        output="screen",
+        parameters=[
+            LaunchConfiguration("params_file"),
+            {
+                "model_dir": LaunchConfiguration("model_dir"),
+                "use_stamped": ParameterValue(LaunchConfiguration("use_stamped"), value_type=bool),
+            },
+        ],
+        remappings=[
+            ("scan", LaunchConfiguration("scan_topic")),
+            ("cmd_vel", LaunchConfiguration("cmd_vel_topic")),
+        ],
+    )
+    return LaunchDescription([*declared, node])

@@ -1,0 +1,38 @@
+"""Fixtures for the node's tests: a small model trained here, and the node's files."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+import ros_nodes
+from aisra.policy import OnnxPolicy
+
+CONFIG_YAML = Path(ros_nodes.__file__).resolve().parent / "config" / "aisra.yaml"
+
+
+@pytest.fixture(scope="session")
+def config_yaml() -> Path:
+    """The node's shipped parameter file."""
+    return CONFIG_YAML
+
+
+@pytest.fixture(scope="session")
+def synthetic_model(
+    request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
+) -> Path:
+    """A model directory: ``training.nets.MLP`` trained for a few hundred Adam steps on
+    synthetic scans whose class is the bearing of one obstacle (see ``ros_nodes.fixtures``),
+    exported with ``training.export.export_artifact``. Cached across test modules and runs."""
+    pytest.importorskip("torch")
+    from ros_nodes.fixtures import cached_synthetic_model
+
+    cache = request.config.cache
+    root = Path(cache.mkdir("aisra-models")) if cache else tmp_path_factory.mktemp("models")
+    return cached_synthetic_model(root)
+
+
+@pytest.fixture(scope="session")
+def synthetic_policy(synthetic_model: Path) -> OnnxPolicy:
+    return OnnxPolicy(synthetic_model)

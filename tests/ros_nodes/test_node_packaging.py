@@ -1,0 +1,67 @@
+"""What a colcon workspace on the robot needs: package.xml, the ament marker, setup.py, launch."""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import ros_nodes
+
+PKG = Path(ros_nodes.__file__).resolve().parent
+PACKAGE = "aisra_ros"
+
+
+def test_package_xml_names_an_ament_python_package() -> None:
+    root = ET.parse(PKG / "package.xml").getroot()
+    assert root.get("format") == "3"
+    assert root.findtext("name") == PACKAGE
+    assert root.findtext("export/build_type") == "ament_python"
+    deps = {e.text for e in root.findall("exec_depend")}
+    assert {"rclpy", "sensor_msgs", "geometry_msgs", "std_srvs", "diagnostic_msgs"} <= deps
+    assert (PKG / "resource" / PACKAGE).is_file()
+
+
+def test_launch_file_runs_this_package_executable() -> None:
+    tree = ast.parse((PKG / "launch" / "aisra.launch.py").read_text())
+    calls = {
+        kw.arg: kw.value.value
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Call) and getattr(node.func, "id", "") == "Node"
+        for kw in node.keywords
+        if isinstance(kw.value, ast.Constant)
+    }
+    assert calls == {
+        "package": PACKAGE,
+        "executable": "aisra_node",
+        "name": "aisra_inference",
+        "output": "screen",
+    }
+    names = {f.name for f in tree.body if isinstance(f, ast.FunctionDef)}
+    assert "generate_launch_description" in names
+
+
+def test_setup_py_builds_the_node_and_core(tmp_path: Path) -> None:
+    """What colcon's ament_python build runs: setup.py build in the package folder."""
+    out = subprocess.run(
+        [sys.executable, "setup.py", "-q", "build", "--build-base", str(tmp_path)],
+        cwd=PKG,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert out.returncode == 0, out.stderr
+    lib = tmp_path / "lib"
+    for module in ("ros_nodes/aisra_node.py", "ros_nodes/harness.py", "aisra/control.py"):
+        assert (lib / module).is_file(), module
+    for data in (
+        "resource/aisra_ros",
+        "package.xml",
+        "launch/aisra.launch.py",
+        "config/aisra.yaml",
+    ):
+        assert (PKG / data).is_file(), data
+    # setup.cfg puts the executable where `ros2 run aisra_ros aisra_node` looks.
+    assert "install_scripts=$base/lib/aisra_ros" in (PKG / "setup.cfg").read_text()
