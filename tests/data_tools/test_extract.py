@@ -229,3 +229,17 @@ def test_ros2_bag_without_type_definitions_uses_the_jazzy_typestore(tmp_path, ca
     assert rc == 0, err
     df, _, _ = load(tmp_path / "o")
     assert [bag.classes[scan_index(v)] for v in df["range_0"]] == df["label"].tolist()
+
+
+def test_info_in_every_format(capsys, drive_bag):
+    assert main(["info", "--json", str(drive_bag.path)]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["messages"] == 90
+    assert info["duration_s"] == pytest.approx(44 * 0.2 + 0.03, abs=1e-6)
+    assert {t["topic"]: (t["type"], t["count"]) for t in info["topics"]} == {
+        "/joy": ("sensor_msgs/msg/Joy", 45),
+        "/scan": ("sensor_msgs/msg/LaserScan", 45),
+    }
+    assert info["scan"]["beams"] == 360 and info["scan"]["field_of_view_deg"] == 360.0
+    assert main(["info", str(drive_bag.path)]) == 0
+    assert "360 beams from 0.0° to 359.0°" in capsys.readouterr().out
