@@ -1,0 +1,251 @@
+"""``aisra-train``: train and export a model, cross-validate, or grid-search, from a dataset.
+
+aisra-train DATASET -o MODEL_DIR        (same as: aisra-train train DATASET -o MODEL_DIR)
+aisra-train cv DATASET [-o OUT_DIR]
+aisra-train grid DATASET -o OUT_DIR [--grid FILE] [--search halving] [--export MODEL_DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import traceback
+from pathlib import Path
+from typing import Any
+
+from aisra.atomic import write_json, write_text
+from aisra.errors import AisraError
+from training.estimator import OPTIMIZERS
+from training.nets import INITS
+
+COMMANDS = ("train", "cv", "grid")
+
+
+def _hidden(text: str) -> list[int]:
+    try:
+        sizes = [int(s) for s in text.split(",") if s.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a list of layer sizes: {text!r}") from None
+    if not sizes or any(s <= 0 for s in sizes):
+        raise argparse.ArgumentTypeError(f"layer sizes must be positive: {text!r}")
+    return sizes
+
+
+def _positive(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"must be positive: {text!r}")
+    return v
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("dataset", type=Path, help="dataset directory (or its .csv/.parquet file)")
+    m = p.add_argument_group("model")
+    m.add_argument("--hidden", type=_hidden, default=[184, 184], help="layer sizes (184,184)")
+    m.add_argument("--init", choices=INITS, default="glorot_uniform")
+    m.add_argument("--optimizer", choices=OPTIMIZERS, default="adam")
+    m.add_argument("--lr", type=float, default=None, help="learning rate (Keras default)")
+    m.add_argument("--batch-size", type=_positive, default=64)
+    m.add_argument("--epochs", type=_positive, default=200)
+    m.add_argument("--class-weight", choices=("none", "balanced"), default="none")
+    m.add_argument("--patience", type=_positive, default=None, help="early stopping epochs")
+    m.add_argument(
+        "--validation-fraction",
+        type=float,
+        default=None,
+        help="share of training rows held out for validation curves/early stopping "
+        "(default 0.1 for train, 0 for cv/grid)",
+    )
+    m.add_argument("--threads", type=_positive, default=1, help="torch threads per fit (1)")
+    g = p.add_argument_group("run")
+    g.add_argument("--seed", type=int, default=0, help="seed: same seed, same metrics (0)")
+    g.add_argument("--quiet", action="store_true", help="no progress bars")
+    g.add_argument("--debug", action="store_true", help="tracebacks on errors")
+
+
+def _parallel(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("parallel")
+    g.add_argument("--jobs", type=_positive, default=1, help="parallel fits with joblib (1)")
+    g.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS|local",
+        help="run the fits on a Dask cluster (address) or a LocalCluster started here",
+    )
+    g.add_argument("--folds", type=_positive, default=None)
+    g.add_argument(
+        "--groups",
+        choices=("none", "blocks"),
+        default="none",
+        help="blocks: keep the dataset's time blocks whole (StratifiedGroupKFold)",
+    )
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="aisra-train",
+        description="Train the LiDAR MLP on an aisra-extract dataset, cross-validate it, "
+        "grid-search it, and export the ONNX model artifact.",
+        epilog="'aisra-train DATASET -o MODEL_DIR' is short for 'aisra-train train DATASET -o "
+        "MODEL_DIR'. See docs/training.md.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+    t = sub.add_parser("train", help="train on the train split, test, export MODEL_DIR")
+    _common(t)
+    t.add_argument("-o", "--out", type=Path, required=True, metavar="MODEL_DIR")
+    c = sub.add_parser("cv", help="k-fold cross-validation on the train split (10 folds)")
+    _common(c)
+    _parallel(c)
+    c.add_argument("-o", "--out", type=Path, default=None, metavar="OUT_DIR")
+    s = sub.add_parser("grid", help="grid search on the train split (3 folds)")
+    _common(s)
+    _parallel(s)
+    s.add_argument("-o", "--out", type=Path, required=True, metavar="OUT_DIR")
+    s.add_argument("--grid", type=Path, default=None, help="YAML or JSON grid (study's grid)")
+    s.add_argument("--search", choices=("exhaustive", "halving"), default="exhaustive")
+    s.add_argument("--resource", choices=("n_samples", "epochs"), default="n_samples")
+    s.add_argument("--factor", type=_positive, default=3, help="halving factor (3)")
+    s.add_argument("--export", type=Path, default=None, metavar="MODEL_DIR")
+    return parser
+
+
+def model_params(args: argparse.Namespace, validation_fraction: float) -> dict[str, Any]:
+    vf = args.validation_fraction if args.validation_fraction is not None else validation_fraction
+    if not 0.0 <= vf < 1.0:
+        raise AisraError(f"--validation-fraction must be in [0, 1), got {vf}")
+    return {
+        "hidden": list(args.hidden),
+        "init": args.init,
+        "optimizer": args.optimizer,
+        "learning_rate": args.lr,
+        "batch_size": args.batch_size,
+        "epochs": args.epochs,
+        "class_weight": None if args.class_weight == "none" else args.class_weight,
+        "patience": args.patience,
+        "validation_fraction": vf,
+        "seed": args.seed,
+        "n_threads": args.threads,
+    }
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from training.dataset import load_dataset
+    from training.train import format_summary, train_and_export
+
+    ds = load_dataset(args.dataset)
+    report = train_and_export(ds, args.out, model_params(args, 0.1), progress=not args.quiet)
+    print(format_summary(report, args.out))
+    return 0
+
+
+def cmd_cv(args: argparse.Namespace) -> int:
+    from training.cv import format_cv, run_cv
+    from training.dataset import load_dataset
+    from training.parallel import fit_backend
+
+    ds = load_dataset(args.dataset)
+    with fit_backend(args.jobs, args.scheduler) as where:
+        result = run_cv(
+            ds,
+            model_params(args, 0.0),
+            folds=args.folds or 10,
+            grouped=args.groups == "blocks",
+            seed=args.seed,
+            progress=not args.quiet,
+        )
+    result["ran_on"] = where
+    print(format_cv(result))
+    if args.out is not None:
+        import pandas as pd
+
+        write_json(args.out / "cv.json", result)
+        write_text(args.out / "cv_folds.csv", pd.DataFrame(result["per_fold"]).to_csv(index=False))
+        print(f"wrote {args.out}/ (cv.json, cv_folds.csv)")
+    return 0
+
+
+def cmd_grid(args: argparse.Namespace) -> int:
+    from training.dataset import load_dataset
+    from training.grid import load_grid, n_candidates, run_grid
+    from training.parallel import fit_backend
+    from training.train import check_out_dir, format_summary, train_and_export
+
+    grid = load_grid(args.grid)
+    ds = load_dataset(args.dataset)
+    if args.export is not None:
+        check_out_dir(args.export)
+    params = model_params(args, 0.0)
+    folds = args.folds or 3
+    with fit_backend(args.jobs, args.scheduler) as where:
+        table, best = run_grid(
+            ds,
+            params,
+            grid,
+            folds=folds,
+            seed=args.seed,
+            grouped=args.groups == "blocks",
+            search=args.search,
+            resource=args.resource,
+            factor=args.factor,
+            progress=not args.quiet,
+        )
+    shown = table.drop(columns=["mean_fit_seconds"])
+    print(shown.to_string(index=False, float_format=lambda v: f"{v:.4f}"))
+    summary = {
+        "dataset": {"path": str(ds.path), "sha256": ds.sha256},
+        "search": args.search,
+        "resource": args.resource if args.search == "halving" else None,
+        "folds": folds,
+        "seed": args.seed,
+        "candidates": n_candidates(grid),
+        "grid": {k: [list(v) if isinstance(v, tuple) else v for v in vs] for k, vs in grid.items()},
+        "base_params": params,
+        "best_params": best,
+        "ran_on": where,
+    }
+    write_text(args.out / "grid_results.csv", table.to_csv(index=False))
+    write_json(args.out / "best_params.json", summary)
+    print(f"best: {json.dumps(best)}")
+    print(f"wrote {args.out}/ (grid_results.csv, best_params.json)")
+    if args.export is not None:
+        chosen = {k: v for k, v in best.items() if k != "mean_accuracy"}
+        final = model_params(args, 0.1) | chosen
+        report = train_and_export(ds, args.export, final, progress=not args.quiet)
+        print(format_summary(report, args.export))
+    return 0
+
+
+def _argv(argv: list[str] | None) -> list[str]:
+    args = list(sys.argv[1:] if argv is None else argv)
+    first = next((a for a in args if not a.startswith("-")), None)
+    if args and first not in COMMANDS and not {"-h", "--help"} & set(args[:1]):
+        args = ["train", *args]
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args_list = _argv(argv)
+    parser = build_parser()
+    try:
+        args = parser.parse_args(args_list)
+    except SystemExit as e:  # --help, or a usage error (argparse printed it; status 2)
+        return int(e.code or 0)
+    handlers = {"train": cmd_train, "cv": cmd_cv, "grid": cmd_grid}
+    try:
+        return handlers[args.command](args)
+    except AisraError as e:
+        if args.debug:
+            traceback.print_exc()
+        print(f"aisra-train: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("aisra-train: interrupted; nothing written under a final name", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

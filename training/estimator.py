@@ -1,0 +1,257 @@
+"""A scikit-learn classifier around the study's PyTorch MLP, with a fast in-memory CPU loop.
+
+The epochs run in ``training.loop.train_epoch`` (tensors in memory, batches as slices of a
+shuffled copy, the backward pass written out). A ``torch.Generator`` seeded from ``seed`` drives
+the weight init, the shuffles and the validation split, and ``n_threads`` fixes torch's intra-op
+threads during ``fit``/``predict``: the same parameters give the same weights, in this process, a
+joblib worker or a Dask worker.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import math
+from collections.abc import Iterator, Sequence
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import torch
+import torch.nn.functional as F
+from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.utils.class_weight import compute_class_weight
+from sklearn.utils.multiclass import check_classification_targets
+from sklearn.utils.validation import check_is_fitted, validate_data
+from torch import nn
+
+from training.loop import train_epoch
+from training.nets import INITS, MLP
+
+OPTIMIZERS = ("adam", "rmsprop", "sgd")
+# Keras' default learning rates for the study's optimizer names.
+DEFAULT_LEARNING_RATES = {"adam": 1e-3, "rmsprop": 1e-3, "sgd": 1e-2}
+STUDY_HIDDEN = (184, 184)
+_PREDICT_CHUNK = 65536
+
+
+@contextlib.contextmanager
+def torch_threads(n: int | None) -> Iterator[None]:
+    """Run with ``n`` intra-op threads (``None``: leave torch's setting), then restore it."""
+    if n is None:
+        yield
+        return
+    before = torch.get_num_threads()
+    torch.set_num_threads(max(1, int(n)))
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
+def make_optimizer(name: str, params: Any, lr: float) -> torch.optim.Optimizer:
+    """The optimizer by its Keras name (Keras' epsilon and rho); fused kernels where torch has."""
+    if name == "adam":
+        return torch.optim.Adam(params, lr=lr, eps=1e-7, fused=True)
+    if name == "rmsprop":
+        return torch.optim.RMSprop(params, lr=lr, alpha=0.9, eps=1e-7, foreach=True)
+    if name == "sgd":
+        return torch.optim.SGD(params, lr=lr, fused=True)
+    raise ValueError(f"unknown optimizer {name!r}; choose from {', '.join(OPTIMIZERS)}")
+
+
+def evaluate_logits(model: nn.Module, x: torch.Tensor) -> torch.Tensor:
+    model.eval()
+    with torch.inference_mode():
+        parts = [model(x[i : i + _PREDICT_CHUNK]) for i in range(0, x.shape[0], _PREDICT_CHUNK)]
+    return torch.cat(parts) if parts else torch.zeros((0, 0))
+
+
+def _validation_split(
+    y: npt.NDArray[np.int64], fraction: float, seed: int
+) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]:
+    """A stratified (train, validation) split of row indices; each class keeps a training row."""
+    rng = np.random.default_rng(seed)
+    train_idx: list[npt.NDArray[np.intp]] = []
+    val_idx: list[npt.NDArray[np.intp]] = []
+    for k in np.unique(y):
+        rows = rng.permutation(np.flatnonzero(y == k))
+        n_val = min(len(rows) - 1, math.floor(len(rows) * fraction + 0.5))
+        val_idx.append(rows[:n_val])
+        train_idx.append(rows[n_val:])
+    return np.sort(np.concatenate(train_idx)), np.sort(np.concatenate(val_idx))
+
+
+class MLPClassifier(ClassifierMixin, BaseEstimator):
+    """The study's MLP (beams → 184 → 184 → classes, ReLU, softmax, cross-entropy) as an estimator.
+
+    Parameters are the study's grid names: ``epochs``, ``init`` (``glorot_uniform``, ``uniform``,
+    ``normal``), ``optimizer`` (``adam``, ``rmsprop``, ``sgd``), ``batch_size``; plus ``hidden``,
+    ``learning_rate`` (``None``: Keras' default for the optimizer), ``class_weight``
+    (``None``, ``"balanced"`` or ``{class: weight}``), ``patience`` (early stopping on the
+    validation loss, restoring the best epoch's weights), ``validation_fraction`` (a stratified
+    slice of the training rows held out for validation; 0.1 when ``patience`` is set and this is
+    0), ``seed``, ``n_threads`` and ``verbose`` (an epoch progress bar on stderr).
+
+    Fitted attributes: ``classes_``, ``n_features_in_``, ``model_`` (the ``training.nets.MLP``),
+    ``history_`` (per-epoch ``loss``, ``accuracy`` and, with a validation slice, ``val_loss``,
+    ``val_accuracy``), ``n_iter_`` (epochs run) and ``best_epoch_``.
+    """
+
+    def __init__(
+        self,
+        hidden: Sequence[int] = STUDY_HIDDEN,
+        init: str = "glorot_uniform",
+        optimizer: str = "adam",
+        learning_rate: float | None = None,
+        batch_size: int = 64,
+        epochs: int = 200,
+        class_weight: str | dict[Any, float] | None = None,
+        patience: int | None = None,
+        validation_fraction: float = 0.0,
+        seed: int = 0,
+        n_threads: int | None = 1,
+        verbose: bool = False,
+    ) -> None:
+        self.hidden = hidden
+        self.init = init
+        self.optimizer = optimizer
+        self.learning_rate = learning_rate
+        self.batch_size = batch_size
+        self.epochs = epochs
+        self.class_weight = class_weight
+        self.patience = patience
+        self.validation_fraction = validation_fraction
+        self.seed = seed
+        self.n_threads = n_threads
+        self.verbose = verbose
+
+    def _check_params(self) -> None:
+        if self.init not in INITS:
+            raise ValueError(f"init must be one of {', '.join(INITS)}, got {self.init!r}")
+        if self.optimizer not in OPTIMIZERS:
+            raise ValueError(
+                f"optimizer must be one of {', '.join(OPTIMIZERS)}, got {self.optimizer!r}"
+            )
+        if not all(isinstance(h, int | np.integer) and h > 0 for h in self.hidden):
+            raise ValueError(f"hidden must be positive layer sizes, got {self.hidden!r}")
+        for name in ("batch_size", "epochs"):
+            v = getattr(self, name)
+            if not isinstance(v, int | np.integer) or v <= 0:
+                raise ValueError(f"{name} must be a positive integer, got {v!r}")
+        if not (self.class_weight in (None, "balanced") or isinstance(self.class_weight, dict)):
+            raise ValueError(
+                f"class_weight must be None, 'balanced' or a dict, got {self.class_weight!r}"
+            )
+        if self.patience is not None and self.patience <= 0:
+            raise ValueError(f"patience must be a positive integer, got {self.patience!r}")
+        if not 0.0 <= self.validation_fraction < 1.0:
+            raise ValueError(
+                f"validation_fraction must be in [0, 1), got {self.validation_fraction}"
+            )
+        if self.learning_rate is not None and not self.learning_rate > 0:
+            raise ValueError(f"learning_rate must be positive, got {self.learning_rate!r}")
+
+    def fit(self, X: Any, y: Any) -> MLPClassifier:
+        self._check_params()
+        X, y = validate_data(self, X, y, dtype=np.float32, ensure_min_samples=2)
+        check_classification_targets(y)
+        self.classes_, codes = np.unique(y, return_inverse=True)
+        if len(self.classes_) < 2:
+            raise ValueError("the training labels hold one class only; a classifier needs two")
+        codes = codes.astype(np.int64)
+        fraction = self.validation_fraction
+        if self.patience is not None and fraction == 0.0:
+            fraction = 0.1
+        fit_rows, val_rows = _validation_split(codes, fraction, self.seed)
+        generator = torch.Generator().manual_seed(int(self.seed))
+        with torch_threads(self.n_threads):
+            self._fit_rows(X, codes, fit_rows, val_rows, generator)
+        return self
+
+    def _fit_rows(
+        self,
+        X: npt.NDArray[np.float32],
+        codes: npt.NDArray[np.int64],
+        fit_rows: npt.NDArray[np.intp],
+        val_rows: npt.NDArray[np.intp],
+        generator: torch.Generator,
+    ) -> None:
+        n_classes = len(self.classes_)
+        xt = torch.from_numpy(np.ascontiguousarray(X[fit_rows]))
+        yt = torch.from_numpy(codes[fit_rows])
+        xv = torch.from_numpy(np.ascontiguousarray(X[val_rows]))
+        yv = torch.from_numpy(codes[val_rows])
+        weight = None
+        if self.class_weight is not None:
+            w = compute_class_weight(
+                self.class_weight, classes=self.classes_, y=self.classes_[codes[fit_rows]]
+            )
+            weight = torch.as_tensor(w, dtype=torch.float32)
+        model = MLP(X.shape[1], [int(h) for h in self.hidden], n_classes, self.init, generator)
+        lr = self.learning_rate or DEFAULT_LEARNING_RATES[self.optimizer]
+        opt = make_optimizer(self.optimizer, model.parameters(), lr)
+        history: dict[str, list[float]] = {"loss": [], "accuracy": []}
+        if len(val_rows):
+            history |= {"val_loss": [], "val_accuracy": []}
+        patience = int(self.patience or 0)
+        stopping = patience > 0 and len(val_rows) > 0  # no validation rows to spare: no stop
+        best = (math.inf, 0, copy.deepcopy(model.state_dict()))
+        epochs = range(int(self.epochs))
+        bar = None
+        if self.verbose:
+            from tqdm import tqdm
+
+            bar = tqdm(total=int(self.epochs), desc="epochs", unit="epoch", leave=False)
+        for epoch in epochs:
+            loss, acc = train_epoch(model, opt, xt, yt, int(self.batch_size), generator, weight)
+            history["loss"].append(loss)
+            history["accuracy"].append(acc)
+            if len(val_rows):
+                logits = evaluate_logits(model, xv)
+                val_loss = float(F.cross_entropy(logits, yv, weight=weight))
+                history["val_loss"].append(val_loss)
+                history["val_accuracy"].append(float((logits.argmax(1) == yv).float().mean()))
+                if stopping and val_loss < best[0]:
+                    best = (val_loss, epoch, copy.deepcopy(model.state_dict()))
+            if bar is not None:
+                bar.update()
+                bar.set_postfix(loss=f"{loss:.4f}", acc=f"{acc:.3f}")
+            if stopping and epoch - best[1] >= patience:
+                break
+        if bar is not None:
+            bar.close()
+        self.n_iter_ = len(history["loss"])
+        if stopping:
+            model.load_state_dict(best[2])
+            self.best_epoch_ = best[1] + 1
+        else:
+            self.best_epoch_ = self.n_iter_
+        model.eval()
+        self.model_ = model
+        self.history_ = history
+
+    def predict_proba(self, X: Any) -> npt.NDArray[np.float64]:
+        check_is_fitted(self, "model_")
+        X = validate_data(self, X, dtype=np.float32, reset=False)
+        with torch_threads(self.n_threads):
+            logits = evaluate_logits(self.model_, torch.from_numpy(np.ascontiguousarray(X)))
+            probs = torch.softmax(logits.double(), dim=1)  # rows sum to 1 in float64
+        result: npt.NDArray[np.float64] = probs.numpy()
+        return result
+
+    def predict(self, X: Any) -> npt.NDArray[Any]:
+        proba = self.predict_proba(X)
+        result: npt.NDArray[Any] = self.classes_[proba.argmax(axis=1)]
+        return result
+
+
+__all__ = [
+    "DEFAULT_LEARNING_RATES",
+    "OPTIMIZERS",
+    "STUDY_HIDDEN",
+    "MLPClassifier",
+    "make_optimizer",
+    "torch_threads",
+    "train_epoch",
+]

@@ -1,0 +1,267 @@
+"""Grid search over the MLP's parameters: the study's grid or one from a YAML/JSON file.
+
+``GridSearchCV`` (exhaustive) or ``HalvingGridSearchCV`` (successive halving, with the training
+rows or the epochs as the resource) over the scaler + MLP pipeline on the train split. The
+results table has one row per candidate: its parameters, mean and std accuracy and loss (the shape
+of the study's tables 7–9).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import yaml
+from sklearn.experimental import enable_halving_search_cv  # noqa: F401
+from sklearn.model_selection import GridSearchCV, HalvingGridSearchCV
+
+from aisra.errors import AisraError
+from training.cv import check_folds, splitter, train_groups
+from training.dataset import Dataset, require_train_test
+from training.estimator import OPTIMIZERS
+from training.nets import INITS
+from training.parallel import joblib_progress
+from training.train import make_pipeline
+
+STUDY_GRID: dict[str, list[Any]] = {
+    "epochs": [100, 150, 200],
+    "init": ["glorot_uniform", "normal", "uniform"],
+    "optimizer": ["adam", "rmsprop"],
+    "batch_size": [32, 64, 128],
+}
+SEARCHES = ("exhaustive", "halving")
+RESOURCES = ("n_samples", "epochs")
+Grid = dict[str, list[Any]]
+
+
+def _positive_int(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool) and v > 0
+
+
+def _hidden(v: Any) -> list[int] | None:
+    if isinstance(v, str):
+        try:
+            v = [int(s) for s in v.split(",") if s.strip()]
+        except ValueError:
+            return None
+    if isinstance(v, list | tuple) and v and all(_positive_int(h) for h in v):
+        return [int(h) for h in v]
+    return None
+
+
+def _checked_value(key: str, v: Any) -> tuple[bool, Any]:
+    """(ok, normalised value) for one grid value of ``key``."""
+    if key in ("epochs", "batch_size"):
+        return _positive_int(v), v
+    if key == "patience":
+        return v is None or _positive_int(v), v
+    if key == "init":
+        return v in INITS, v
+    if key == "optimizer":
+        return v in OPTIMIZERS, v
+    if key == "class_weight":
+        v = None if v in (None, "none") else v
+        return v in (None, "balanced"), v
+    if key == "learning_rate":
+        ok = v is None or (
+            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and v > 0
+        )
+        return ok, None if v is None else float(v)
+    if key == "validation_fraction":
+        ok = isinstance(v, int | float) and not isinstance(v, bool) and 0 <= v < 1
+        return ok, v
+    if key == "hidden":
+        h = _hidden(v)
+        return h is not None, None if h is None else tuple(h)
+    raise AssertionError(key)
+
+
+GRID_KEYS: dict[str, str] = {
+    "epochs": "positive integers",
+    "batch_size": "positive integers",
+    "init": ", ".join(INITS),
+    "optimizer": ", ".join(OPTIMIZERS),
+    "learning_rate": "positive numbers or null",
+    "hidden": "layer sizes such as [184, 184] or '184,184'",
+    "class_weight": "null or 'balanced'",
+    "patience": "positive integers or null",
+    "validation_fraction": "numbers in [0, 1)",
+}
+
+
+def check_grid(raw: Any, source: str | Path = "grid") -> Grid:
+    """A grid as ``{key: [values]}``, every key and value checked; raise :class:`AisraError`."""
+    if not isinstance(raw, dict) or not raw:
+        raise AisraError("a grid is a non-empty mapping of parameter name to values", source)
+    grid: Grid = {}
+    for key, values in raw.items():
+        if key not in GRID_KEYS:
+            raise AisraError(
+                f"unknown grid key {key!r}; the keys are {', '.join(GRID_KEYS)}", source
+            )
+        values = values if isinstance(values, list) else [values]
+        if not values:
+            raise AisraError(f"grid key {key!r} has no values", source)
+        checked = []
+        for v in values:
+            ok, norm = _checked_value(key, v)
+            if not ok:
+                raise AisraError(
+                    f"grid value {v!r} for {key!r} is not valid; {key} takes {GRID_KEYS[key]}",
+                    source,
+                )
+            checked.append(norm)
+        grid[key] = checked
+    return grid
+
+
+def load_grid(path: Path | str | None) -> Grid:
+    """The grid in a YAML or JSON file (``.json`` is read as JSON), or the study's grid."""
+    if path is None:
+        return {k: list(v) for k, v in STUDY_GRID.items()}
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise AisraError("no such grid file", p) from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise AisraError(f"cannot read the grid file: {e}", p) from None
+    try:
+        raw = json.loads(text) if p.suffix == ".json" else yaml.safe_load(text)
+    except (json.JSONDecodeError, yaml.YAMLError) as e:
+        first = str(e).splitlines()[0]
+        raise AisraError(
+            f"not valid {'JSON' if p.suffix == '.json' else 'YAML'}: {first}", p
+        ) from None
+    return check_grid(raw, p)
+
+
+def n_candidates(grid: Grid) -> int:
+    return math.prod(len(v) for v in grid.values())
+
+
+def make_search(
+    grid: Grid,
+    params: dict[str, Any],
+    folds: int,
+    seed: int,
+    grouped: bool = False,
+    search: str = "exhaustive",
+    resource: str = "n_samples",
+    factor: int = 3,
+) -> GridSearchCV | HalvingGridSearchCV:
+    """The scikit-learn search over the pipeline; ``n_jobs=None`` so joblib's backend decides."""
+    pipe = make_pipeline(**params)
+    cv = splitter(folds, seed, grouped)
+    if search == "exhaustive":
+        return GridSearchCV(
+            pipe,
+            {f"mlp__{k}": v for k, v in grid.items()},
+            scoring={"accuracy": "accuracy", "loss": "neg_log_loss"},
+            refit=False,
+            cv=cv,
+            n_jobs=None,
+            error_score="raise",
+        )
+    if search != "halving":
+        raise AisraError(f"unknown search {search!r}; choose from {', '.join(SEARCHES)}")
+    kwargs: dict[str, Any] = {}
+    if resource == "epochs":
+        epochs = grid.get("epochs", [params.get("epochs", 200)])
+        grid = {k: v for k, v in grid.items() if k != "epochs"}
+        kwargs = {"resource": "mlp__epochs", "max_resources": max(epochs)}
+    elif resource != "n_samples":
+        raise AisraError(f"unknown resource {resource!r}; choose from {', '.join(RESOURCES)}")
+    return HalvingGridSearchCV(
+        pipe,
+        {f"mlp__{k}": v for k, v in grid.items()} or {"mlp__seed": [params.get("seed", 0)]},
+        factor=factor,
+        min_resources="exhaust",
+        scoring="accuracy",
+        refit=False,
+        cv=cv,
+        n_jobs=None,
+        error_score="raise",
+        random_state=seed,
+        **kwargs,
+    )
+
+
+def results_table(search: GridSearchCV | HalvingGridSearchCV) -> pd.DataFrame:
+    """One row per candidate (per halving iteration): parameters, accuracy, loss, rank."""
+    r = search.cv_results_
+    names = [k for k in r if k.startswith("param_mlp__")]
+    table = pd.DataFrame({n.removeprefix("param_mlp__"): list(r[n]) for n in names})
+    multi = "mean_test_accuracy" in r
+    acc = "test_accuracy" if multi else "test_score"
+    table["mean_accuracy"] = r[f"mean_{acc}"]
+    table["std_accuracy"] = r[f"std_{acc}"]
+    if multi:
+        table["mean_loss"] = -np.asarray(r["mean_test_loss"])
+        table["std_loss"] = r["std_test_loss"]
+    table["mean_fit_seconds"] = r["mean_fit_time"]
+    if "iter" in r:
+        table["iteration"] = r["iter"]
+        table["n_resources"] = r["n_resources"]
+    table["rank"] = r[f"rank_{acc}"]
+    for col in table.columns:
+        if table[col].map(lambda v: isinstance(v, tuple)).any():
+            table[col] = table[col].map(lambda v: ",".join(map(str, v)))
+    return table
+
+
+def best_params(search: GridSearchCV | HalvingGridSearchCV) -> dict[str, Any]:
+    r = search.cv_results_
+    multi = "mean_test_accuracy" in r
+    scores = np.asarray(r["mean_test_accuracy" if multi else "mean_test_score"], dtype=float)
+    if "iter" in r:  # halving: the best of the last iteration
+        last = np.asarray(r["iter"]) == np.max(r["iter"])
+        scores = np.where(last, scores, -np.inf)
+    best = int(np.nanargmax(scores))
+    out = {k.removeprefix("mlp__"): v for k, v in r["params"][best].items()}
+    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in out.items()} | {
+        "mean_accuracy": float(scores[best])
+    }
+
+
+def run_grid(
+    ds: Dataset,
+    params: dict[str, Any],
+    grid: Grid,
+    folds: int = 3,
+    seed: int = 0,
+    grouped: bool = False,
+    search: str = "exhaustive",
+    resource: str = "n_samples",
+    factor: int = 3,
+    progress: bool = True,
+) -> tuple[pd.DataFrame, dict[str, Any]]:
+    """Search ``grid`` on the train split; returns the results table and the best parameters."""
+    require_train_test(ds)
+    x, y = ds.x[ds.train], ds.y[ds.train]
+    groups = train_groups(ds, grouped)
+    check_folds(y, ds.classes, folds, groups, "train")
+    searcher = make_search(grid, params, folds, seed, grouped, search, resource, factor)
+    total = n_candidates(grid) * folds if search == "exhaustive" else None
+    with joblib_progress(total, "grid fits", disable=not progress):
+        searcher.fit(x, y, groups=groups)
+    return results_table(searcher), best_params(searcher)
+
+
+__all__ = [
+    "GRID_KEYS",
+    "RESOURCES",
+    "SEARCHES",
+    "STUDY_GRID",
+    "best_params",
+    "check_grid",
+    "load_grid",
+    "make_search",
+    "n_candidates",
+    "results_table",
+    "run_grid",
+]

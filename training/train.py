@@ -1,0 +1,226 @@
+"""Training the final model on the train split, evaluating it on the test split, and exporting it.
+
+The whole model directory is assembled in a hidden staging directory beside ``MODEL_DIR`` and
+published only after the ONNX parity check passed, so a failed run leaves no model under the final
+name.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import os
+import shutil
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from sklearn.pipeline import Pipeline
+from sklearn.preprocessing import MinMaxScaler
+
+from aisra.artifact import MODEL_JSON, MODEL_ONNX
+from aisra.atomic import write_json, write_text
+from aisra.errors import AisraError
+from aisra.policy import OnnxPolicy
+from aisra.scaler import scaler_to_dict
+from training.dataset import Dataset, require_train_test
+from training.estimator import MLPClassifier
+from training.export import export_artifact, torch_probabilities
+from training.metrics import classification_metrics, majority_baseline
+from training.plots import plot_confusion, plot_learning_curves
+
+PARITY_TOLERANCE = 1e-5
+REPORT_JSON = "report.json"
+CONFUSION_CSV = "confusion.csv"
+CONFUSION_PNG = "confusion.png"
+CURVES_PNG = "learning_curves.png"
+
+
+def make_pipeline(**params: Any) -> Pipeline:
+    """Min-max scaling (fitted on the rows the pipeline is fitted on) then the MLP."""
+    return Pipeline([("scale", MinMaxScaler()), ("mlp", MLPClassifier(**params))])
+
+
+def check_out_dir(out: Path) -> None:
+    if out.exists() and not out.is_dir():
+        raise AisraError("exists and is not a directory", out)
+
+
+def parity_check(
+    model_dir: Path, pipe: Pipeline, scaler: dict[str, Any], x: npt.NDArray[np.float32]
+) -> dict[str, Any]:
+    """onnxruntime on ``x`` against PyTorch: identical classes, probabilities within 1e-5."""
+    onnx_p = OnnxPolicy(model_dir).predict_proba(x)
+    torch_p = torch_probabilities(pipe["mlp"].model_, scaler, x)
+    if onnx_p.shape != torch_p.shape:
+        raise AisraError(
+            f"onnxruntime gives shape {onnx_p.shape}, PyTorch {torch_p.shape}", model_dir
+        )
+    diff = float(np.abs(onnx_p.astype(np.float64) - torch_p).max()) if len(x) else 0.0
+    flips = int((onnx_p.argmax(axis=1) != torch_p.argmax(axis=1)).sum())
+    if flips or not diff <= PARITY_TOLERANCE:
+        raise AisraError(
+            f"ONNX parity check failed on {len(x)} test rows: {flips} predicted class(es) differ, "
+            f"max |probability difference| {diff:.3g} (tolerance {PARITY_TOLERANCE:g}); "
+            "no model written",
+            model_dir,
+        )
+    return {"rows": len(x), "max_abs_diff": diff, "tolerance": PARITY_TOLERANCE}
+
+
+def confusion_csv(confusion: list[list[int]], classes: list[str]) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["true\\predicted", *classes])
+    for name, row in zip(classes, confusion, strict=True):
+        w.writerow([name, *row])
+    return buf.getvalue()
+
+
+def publish(staging: Path, out: Path) -> None:
+    """Move a finished model directory into place (model.json last, so a half-move never checks)."""
+    if not out.exists():
+        os.replace(staging, out)
+        return
+    names = sorted(p.name for p in staging.iterdir())
+    names.sort(key=lambda n: n == MODEL_JSON)
+    for name in names:
+        os.replace(staging / name, out / name)
+
+
+def training_params(pipe: Pipeline) -> dict[str, Any]:
+    mlp: MLPClassifier = pipe["mlp"]
+    params = {k: v for k, v in mlp.get_params().items() if k != "verbose"}
+    params["hidden"] = [int(h) for h in params["hidden"]]
+    return params | {
+        "estimator": "training.estimator.MLPClassifier",
+        "scaler": "MinMaxScaler fitted on the train split",
+        "epochs_run": int(mlp.n_iter_),
+        "best_epoch": int(mlp.best_epoch_),
+    }
+
+
+def train_and_export(
+    ds: Dataset, out: Path | str, params: dict[str, Any], progress: bool = True
+) -> dict[str, Any]:
+    """Fit the pipeline on the train split, evaluate, export ``out``; return the report dict."""
+    out = Path(out)
+    check_out_dir(out)
+    require_train_test(ds)
+    xtr, ytr = ds.x[ds.train], ds.y[ds.train]
+    xte, yte = ds.x[ds.test], ds.y[ds.test]
+    pipe = make_pipeline(**(params | {"verbose": progress}))
+    t0 = time.perf_counter()
+    pipe.fit(xtr, ytr)
+    fit_seconds = time.perf_counter() - t0
+    mlp: MLPClassifier = pipe["mlp"]
+    classes = [ds.classes[int(c)] for c in mlp.classes_]
+    if len(classes) != len(ds.classes):
+        raise AisraError("every class must have training rows", ds.path)
+    metrics = {}
+    for split, (x, y) in {"train": (xtr, ytr), "test": (xte, yte)}.items():
+        proba = pipe.predict_proba(x)
+        metrics[split] = classification_metrics(
+            y, mlp.classes_[proba.argmax(axis=1)], classes, proba
+        )
+    scaler = scaler_to_dict(pipe["scale"])
+    tparams = training_params(pipe)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".part", dir=out.parent))
+    try:
+        export_artifact(
+            mlp.model_,
+            staging,
+            classes=classes,
+            beams=ds.beams,
+            scaler=scaler,
+            invalid_value=ds.invalid_value,
+            training=tparams,
+            metrics={
+                s: {k: m[k] for k in ("n", "accuracy", "macro_f1", "loss")}
+                for s, m in metrics.items()
+            },
+            dataset_sha256=ds.sha256,
+        )
+        parity = parity_check(staging, pipe, scaler, xte)
+        report = {
+            "dataset": {
+                "path": str(ds.path),
+                "sha256": ds.sha256,
+                "classes": classes,
+                "train": ds.class_counts(ds.train),
+                "test": ds.class_counts(ds.test),
+            },
+            "training": tparams,
+            "fit_seconds": round(fit_seconds, 3),
+            "metrics": metrics,
+            "baseline": majority_baseline(ytr, yte, classes),
+            "history": mlp.history_,
+            "onnx_parity": parity,
+            "files": [
+                MODEL_ONNX,
+                MODEL_JSON,
+                REPORT_JSON,
+                CONFUSION_CSV,
+                CONFUSION_PNG,
+                CURVES_PNG,
+            ],
+        }
+        confusion = metrics["test"]["confusion"]
+        write_text(staging / CONFUSION_CSV, confusion_csv(confusion, classes))
+        plot_confusion(confusion, classes, staging / CONFUSION_PNG)
+        plot_learning_curves(mlp.history_, staging / CURVES_PNG)
+        write_json(staging / REPORT_JSON, report)
+        publish(staging, out)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    return report
+
+
+def format_summary(report: dict[str, Any], out: Path | str) -> str:
+    """The printed summary: the model beside the majority-class baseline, per-class scores."""
+    t = report["training"]
+    d = report["dataset"]
+    m = report["metrics"]
+    b = report["baseline"]
+    layers = "-".join(str(h) for h in t["hidden"])
+    lines = [
+        f"dataset  {d['path']}: {sum(d['train'].values())} train, {sum(d['test'].values())} test "
+        f"rows, classes {', '.join(d['classes'])}",
+        f"model    MLP hidden {layers}, {t['optimizer']}, {t['init']}, "
+        f"batch {t['batch_size']}, {t['epochs_run']}/{t['epochs']} epochs "
+        f"(best {t['best_epoch']}), seed {t['seed']}, {report['fit_seconds']:.1f} s",
+        "",
+        f"{'':28}{'accuracy':>10}{'macro-F1':>10}{'loss':>10}",
+        f"{'model, test split':28}{m['test']['accuracy']:>10.4f}{m['test']['macro_f1']:>10.4f}"
+        f"{m['test']['loss']:>10.4f}",
+        f"{'model, train split':28}{m['train']['accuracy']:>10.4f}{m['train']['macro_f1']:>10.4f}"
+        f"{m['train']['loss']:>10.4f}",
+        f"{'baseline: always ' + b['class']:28}{b['accuracy']:>10.4f}{b['macro_f1']:>10.4f}",
+        "",
+        f"{'class':16}{'precision':>10}{'recall':>10}{'support':>9}",
+    ]
+    for c, s in m["test"]["per_class"].items():
+        lines.append(f"{c:16}{s['precision']:>10.4f}{s['recall']:>10.4f}{s['support']:>9}")
+    p = report["onnx_parity"]
+    lines += [
+        "",
+        f"ONNX parity: onnxruntime = PyTorch on {p['rows']} test rows "
+        f"(max |Δp| {p['max_abs_diff']:.2g} ≤ {p['tolerance']:g})",
+        f"wrote {Path(out)}/ ({', '.join(report['files'])})",
+    ]
+    return "\n".join(lines)
+
+
+__all__ = [
+    "PARITY_TOLERANCE",
+    "check_out_dir",
+    "format_summary",
+    "make_pipeline",
+    "parity_check",
+    "publish",
+    "train_and_export",
+]
