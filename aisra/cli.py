@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import traceback
 from collections.abc import Callable, Sequence
 
 from aisra.errors import AisraError
@@ -18,7 +19,7 @@ def run_cli(
 ) -> int:
     """Parse ``argv`` and call ``run``; an :class:`AisraError` becomes one line and exit 2.
 
-    With ``--debug`` (when the parser has it) the traceback is shown instead.
+    With ``--debug`` (when the parser has it) the traceback is printed before that line.
     """
     try:
         args = parser.parse_args(argv)
@@ -28,9 +29,9 @@ def run_cli(
         return run(args)
     except AisraError as e:
         if getattr(args, "debug", False):
-            raise
+            traceback.print_exc()
         print(f"{parser.prog}: error: {e}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
-        print(f"{parser.prog}: interrupted", file=sys.stderr)
+        print(f"{parser.prog}: interrupted; nothing written under a final name", file=sys.stderr)
         return 130

@@ -10,11 +10,11 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import traceback
 from pathlib import Path
 from typing import Any
 
 from aisra.atomic import write_json, write_text
+from aisra.cli import run_cli
 from aisra.errors import AisraError
 from training.estimator import OPTIMIZERS
 from training.nets import INITS
@@ -228,23 +228,8 @@ def _argv(argv: list[str] | None) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args_list = _argv(argv)
-    parser = build_parser()
-    try:
-        args = parser.parse_args(args_list)
-    except SystemExit as e:  # --help, or a usage error (argparse printed it; status 2)
-        return int(e.code or 0)
     handlers = {"train": cmd_train, "cv": cmd_cv, "grid": cmd_grid}
-    try:
-        return handlers[args.command](args)
-    except AisraError as e:
-        if args.debug:
-            traceback.print_exc()
-        print(f"aisra-train: {e}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("aisra-train: interrupted; nothing written under a final name", file=sys.stderr)
-        return 130
+    return run_cli(build_parser(), lambda args: handlers[args.command](args), _argv(argv))
 
 
 if __name__ == "__main__":
