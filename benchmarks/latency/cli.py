@@ -1,0 +1,165 @@
+"""``aisra-bench``: the latency benchmark, per scan and (``--ros``) end to end through ROS 2."""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import shlex
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from aisra.atomic import write_json, write_text
+from aisra.errors import AisraError
+from benchmarks.latency.models import build_default_model, torch_available
+from benchmarks.latency.per_scan import PerScanConfig, run_per_scan
+from benchmarks.latency.platform_info import platform_info
+from benchmarks.latency.report import REFERENCES, add_ratios, goals, markdown, text_table
+
+
+def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(
+        prog="aisra-bench",
+        description="Latency of the scan → command path: per scan in one process, and end to "
+        "end through ROS 2 with --ros. Writes bench.json and bench.md to -o DIR.",
+    )
+    p.add_argument(
+        "--model",
+        type=Path,
+        help="model directory (model.onnx + model.json); default: the 360-184-184-3 network "
+        "with fixed random weights, exported into DIR/model (needs PyTorch)",
+    )
+    p.add_argument("-o", "--out", type=Path, default=Path("bench_out"), help="output directory")
+    p.add_argument("--scans", type=int, default=10_000, help="timed scans per case (≥ 10,000)")
+    p.add_argument("--warmup", type=int, default=500, help="untimed scans per case first")
+    p.add_argument(
+        "--providers",
+        help="onnxruntime execution providers in order, comma-separated "
+        "(e.g. TensorrtExecutionProvider,CUDAExecutionProvider,CPUExecutionProvider)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the synthetic scans")
+    p.add_argument("--ros", action="store_true", help="also run the end-to-end ROS 2 part")
+    p.add_argument(
+        "--ros-duration",
+        type=float,
+        default=30.0,
+        help="seconds of scans at each fixed rate (5 Hz, 200 Hz; default 30)",
+    )
+    p.add_argument(
+        "--ramp-duration", type=float, default=2.0, help="seconds at each step of the rate ramp"
+    )
+    p.add_argument("--no-profile", action="store_true", help="skip the node profile (--ros)")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.add_argument("--debug", action="store_true", help="tracebacks on errors")
+    args = p.parse_args(argv)
+    for name in ("scans", "warmup"):
+        if getattr(args, name) < (1 if name == "scans" else 0):
+            p.error(f"--{name} must be {'positive' if name == 'scans' else 'at least 0'}")
+    if args.ros_duration <= 0 or args.ramp_duration <= 0:
+        p.error("--ros-duration and --ramp-duration must be positive")
+    return args
+
+
+class _NoProgress:
+    """What stands in for tqdm where it is not installed (a robot may have only the runtime)."""
+
+    def __enter__(self) -> _NoProgress:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        return None
+
+    def update(self, n: int) -> None:
+        return None
+
+
+def _progress(total: int, desc: str, quiet: bool) -> Any:
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        return _NoProgress()
+    return tqdm(total=total, desc=desc, unit="scan", file=sys.stderr, disable=quiet, leave=False)
+
+
+def run(args: argparse.Namespace, argv: Sequence[str]) -> dict[str, Any]:
+    """Everything the benchmark measures, as the dict written to ``bench.json``."""
+    providers = (
+        [s.strip() for s in args.providers.split(",") if s.strip()] if args.providers else None
+    )
+    info = platform_info()
+    if args.model is None:
+        if not torch_available():
+            raise AisraError(
+                "PyTorch is not installed, so the default network cannot be built: pass "
+                "--model MODEL_DIR (model.onnx + model.json from aisra-train)"
+            )
+        model_dir = build_default_model(args.out / "model")
+        model_note = "default 360-184-184-3 network, fixed random weights (not trained)"
+    else:
+        model_dir = args.model
+        model_note = "given with --model"
+    result: dict[str, Any] = {
+        "created": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+        "command": shlex.join(["aisra-bench", *argv]),
+        "platform": info,
+        "model": {"dir": str(model_dir), "note": model_note},
+        "references": REFERENCES,
+    }
+    cfg = PerScanConfig(model_dir, args.scans, args.warmup, providers, args.seed)
+    with _progress(args.scans, "per scan", args.quiet) as bar:
+        per_scan = run_per_scan(cfg, progress=bar.update)
+    add_ratios(per_scan["cases"])
+    result["per_scan"] = per_scan
+    print(text_table(per_scan["cases"]))
+    for name, why in per_scan["skipped"].items():
+        print(f"{name} skipped: {why}")
+    if args.ros:
+        from benchmarks.latency.end_to_end import E2EConfig, run_end_to_end
+
+        e2e = run_end_to_end(
+            E2EConfig(
+                model_dir,
+                duration=args.ros_duration,
+                ramp_duration=args.ramp_duration,
+                providers=providers,
+                profile=not args.no_profile,
+                out_dir=args.out,
+                seed=args.seed,
+            ),
+            quiet=args.quiet,
+        )
+        if "cases" in e2e:
+            add_ratios(e2e["cases"])
+            print()
+            print(text_table(e2e["cases"]))
+            for line in e2e.get("notes", []):
+                print(line)
+        else:
+            print(f"end to end skipped: {e2e['skipped']}")
+    else:
+        e2e = {"skipped": "not asked for (run with --ros)"}
+    result["end_to_end"] = e2e
+    result["goals"] = goals(per_scan, e2e)
+    info["load_average_end"] = platform_info()["load_average"]
+    return result
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = parse_args(argv)
+    try:
+        result = run(args, argv)
+        write_json(args.out / "bench.json", result)
+        write_text(args.out / "bench.md", markdown(result))
+    except AisraError as e:
+        if args.debug:
+            raise
+        print(f"aisra-bench: {e}", file=sys.stderr)
+        return 2
+    print(f"wrote {args.out / 'bench.json'} and {args.out / 'bench.md'}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,263 @@
+"""aisra-bench: short runs of the real benchmark (few iterations); figures checked, never timed."""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from aisra.errors import AisraError, ModelError
+from aisra.policy import OnnxPolicy
+from aisra.scan import preprocess_scan
+from benchmarks.latency import cli
+from benchmarks.latency.end_to_end import E2EConfig, ros_unavailable, run_end_to_end
+from benchmarks.latency.models import dense_chain_from_onnx
+from benchmarks.latency.platform_info import platform_info
+from benchmarks.latency.scans import FINE720, LDS01, as_messages_ranges, room_ranges
+from benchmarks.latency.sched import per_scan as sched_per_scan
+from benchmarks.latency.sched import sched_times, thread_sched_times
+from benchmarks.latency.timing import SUMMARY_KEYS, summarize
+
+SCANS = 300
+PER_SCAN_CASES = {
+    "timer",
+    "preprocess",
+    "preprocess_720",
+    "ort_1t",
+    "pipeline_ort_1t",
+    "pipeline_ort_default",
+    "pipeline_720_ort_1t",
+    "pipeline_numpy",
+    "pipeline_torch",
+    "controller_step",
+}
+
+
+def check_summary(name: str, s: dict[str, Any], n: int | None = None) -> None:
+    values = [s[k] for k in SUMMARY_KEYS]
+    assert all(np.isfinite(v) and v > 0 for v in values), (name, s)
+    assert s["min_us"] <= s["p50_us"] <= s["p90_us"] <= s["p99_us"] <= s["max_us"], (name, s)
+    assert s["min_us"] <= s["mean_us"] <= s["max_us"], (name, s)
+    if n is not None:
+        assert s["n"] == n, (name, s)
+    if "preempted_share" in s:  # Linux: samples the kernel preempted are counted
+        assert 0.0 <= s["preempted_share"] < 1.0
+        quiet = s["unpreempted"]
+        check_summary(f"{name} not preempted", quiet)
+        assert quiet["n"] == round(s["n"] * (1 - s["preempted_share"]))
+        assert s["min_us"] <= quiet["p99_us"] <= s["max_us"]
+
+
+def bench(model: Path, out: Path, *extra: str) -> int:
+    """A short ``aisra-bench --model MODEL -o OUT`` run."""
+    return cli.main(["--model", str(model), "-o", str(out), "--warmup", "0", "--quiet", *extra])
+
+
+@pytest.fixture(scope="module")
+def default_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any]]:
+    """One short run with no --model: builds and exports the default network."""
+    out = tmp_path_factory.mktemp("bench")
+    code = cli.main(["-o", str(out), "--scans", str(SCANS), "--warmup", "20", "--quiet"])
+    assert code == 0
+    return out, json.loads((out / "bench.json").read_text())
+
+
+def test_default_run_has_every_figure_positive_and_ordered(default_run):
+    out, result = default_run
+    cases = result["per_scan"]["cases"]
+    assert set(cases) == PER_SCAN_CASES
+    if sys.platform.startswith("linux"):  # getrusage(RUSAGE_THREAD) counts preemptions
+        assert all("preempted_share" in s for s in cases.values())
+    for name, s in cases.items():
+        check_summary(name, s, SCANS)
+        if name != "timer":
+            r = s["ratios"]
+            assert r["p99_share_of_budget"] > 0 and r["tx2_over_p50"] > r["i7_over_p50"] > 0
+    assert "timer" not in [k for k, v in cases.items() if "ratios" in v]
+    assert result["per_scan"]["skipped"] == {}
+    assert result["command"] == f"aisra-bench -o {out} --scans {SCANS} --warmup 20 --quiet"
+    share = result["per_scan"]["runqueue_wait_share"]
+    assert share is None or 0.0 <= share < 1.0
+    relative = result["per_scan"]["p50_relative_to_pipeline"]
+    assert relative["pipeline_ort_1t"] == 1.0 and set(relative) == PER_SCAN_CASES - {"timer"}
+    assert result["end_to_end"] == {"skipped": "not asked for (run with --ros)"}
+    assert result["goals"]["pipeline_p99_le_50us"]["measured_us"] == pytest.approx(
+        cases["pipeline_ort_1t"]["p99_us"]
+    )
+    assert result["goals"]["e2e_200hz_p99_le_2ms"]["met"] is None
+
+
+def test_default_model_is_the_360_184_184_3_network_and_runtimes_agree(default_run):
+    out, result = default_run
+    policy = OnnxPolicy(out / "model")
+    assert policy.meta.beams == 360 and policy.classes == ["forward", "left", "right"]
+    chain = dense_chain_from_onnx(out / "model")
+    assert [layer.weight.shape for layer in chain.layers] == [(360, 184), (184, 184), (184, 3)]
+    assert all(layer.bias is not None and np.abs(layer.bias).max() > 0 for layer in chain.layers)
+    # The numpy reference computes what onnxruntime does, on realistic scans.
+    raw = room_ranges(LDS01, 32, seed=7)
+    x = preprocess_scan(raw, LDS01).ranges
+    np.testing.assert_allclose(chain.forward(x), policy.predict_proba(x), atol=1e-5)
+    parity = result["per_scan"]["parity_max_abs_diff"]
+    assert set(parity) == {"ort_default", "numpy", "torch"}
+    assert result["per_scan"]["parity_ok"] and max(parity.values()) <= 1e-5
+
+
+def test_outputs_name_the_platform_and_the_references(default_run):
+    out, result = default_run
+    p = result["platform"]
+    assert p["arch"] == platform.machine()
+    assert p["python"] == platform.python_version()
+    assert "CPUExecutionProvider" in p["onnxruntime_providers"]
+    assert p["cores"] >= 1 and p["cpu"]
+    assert result["references"]["scan_budget_ms"] == 200.0
+    md = (out / "bench.md").read_text()
+    for name in PER_SCAN_CASES:
+        assert f"| {name} |" in md
+    assert "TX2 210 ms / p50" in md and p["cpu"] in md
+
+
+def test_same_model_again_with_model_flag(default_run, tmp_path, capsys):
+    out, _ = default_run
+    code = bench(out / "model", tmp_path, "--scans", "50")
+    assert code == 0
+    result = json.loads((tmp_path / "bench.json").read_text())
+    assert result["model"]["dir"] == str(out / "model")
+    assert not (tmp_path / "model").exists()  # nothing built
+    assert "pipeline_ort_1t" in capsys.readouterr().out  # the table on stdout
+
+
+def test_bad_model_dir_is_one_line_exit_2_and_no_output(tmp_path, capsys):
+    code = cli.main(["--model", str(tmp_path / "nope"), "-o", str(tmp_path / "o"), "--quiet"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2
+    assert len(err.splitlines()) == 1 and "model.json" in err
+    assert not (tmp_path / "o" / "bench.json").exists()
+
+
+def test_missing_provider_is_a_clear_error(default_run, tmp_path, capsys):
+    out, _ = default_run
+    code = bench(
+        out / "model", tmp_path, "--providers", "TensorrtExecutionProvider,CUDAExecutionProvider"
+    )
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "TensorrtExecutionProvider" in err and "CPUExecutionProvider" in err
+    assert not (tmp_path / "bench.json").exists()
+
+
+def test_without_torch_model_is_required(monkeypatch, tmp_path, capsys):
+    monkeypatch.setattr(cli, "torch_available", lambda: False)
+    code = cli.main(["-o", str(tmp_path), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and "--model" in err and "PyTorch" in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_numpy_reference_refuses_a_graph_it_does_not_know(tmp_path):
+    onnx = pytest.importorskip("onnx")
+    from onnx import TensorProto, helper
+
+    graph = helper.make_graph(
+        [helper.make_node("Tanh", ["x"], ["y"])],
+        "g",
+        [helper.make_tensor_value_info("x", TensorProto.FLOAT, [1, 360])],
+        [helper.make_tensor_value_info("y", TensorProto.FLOAT, [1, 360])],
+    )
+    onnx.save(helper.make_model(graph), str(tmp_path / "model.onnx"))
+    with pytest.raises(ModelError, match="Tanh"):
+        dense_chain_from_onnx(tmp_path)
+
+
+def test_room_scans_look_like_a_lidar():
+    for geometry in (LDS01, FINE720):
+        r = room_ranges(geometry, 50, seed=3)
+        assert r.shape == (50, geometry.count) and r.dtype == np.float32
+        missing = r == 0.0
+        assert 0.01 < missing.mean() < 0.5  # dropouts and out-of-range beams
+        valid = r[~missing]
+        assert valid.min() >= geometry.range_min and valid.max() <= geometry.range_max
+    msgs = as_messages_ranges(room_ranges(LDS01, 2))
+    assert msgs[0].typecode == "f" and len(msgs[0]) == 360
+
+
+def test_summarize_in_microseconds():
+    s = summarize([2000, 2000, 2000, 4000])
+    assert s["n"] == 4 and s["p50_us"] == 2.0 and s["max_us"] == 4.0 and s["mean_us"] == 2.5
+    with pytest.raises(ValueError):
+        summarize([])
+
+
+def test_sched_times_of_this_process():
+    before = sched_times(os.getpid())
+    if before is None:
+        pytest.skip("no /proc/PID/task/*/schedstat on this kernel")
+    sum(i * i for i in range(200_000))  # some CPU work
+    t = sched_per_scan(before, sched_times(os.getpid()), 2)
+    assert t is not None and t["cpu_us_per_scan"] > 0 and t["runqueue_wait_us_per_scan"] >= 0
+    assert sched_times(2**22 + 12345) is None  # no such process
+    own = thread_sched_times()
+    assert own is not None and 0 < own.cpu_ns <= sched_times(os.getpid()).cpu_ns
+
+
+def test_platform_info_reports_the_ros_distribution():
+    info = platform_info()
+    try:
+        import rclpy  # noqa: F401
+    except ImportError:
+        assert info["ros_distro"] is None or info["rclpy"] is None
+    else:
+        assert info["ros_distro"]
+
+
+def test_ros_part_says_why_without_rclpy(monkeypatch):
+    monkeypatch.setitem(sys.modules, "rclpy", None)
+    why = ros_unavailable()
+    assert why is not None and "rclpy" in why
+
+
+@pytest.mark.ros
+def test_ros_end_to_end_short(default_run, tmp_path):
+    pytest.importorskip("rclpy")
+    out, _ = default_run
+    code = bench(
+        out / "model", tmp_path, "--scans", "50", "--ros", "--ros-duration", "1",
+        "--ramp-duration", "0.3",
+    )  # fmt: skip
+    assert code == 0
+    result = json.loads((tmp_path / "bench.json").read_text())
+    e2e = result["end_to_end"]
+    assert "skipped" not in e2e
+    cases = e2e["cases"]
+    for name, sent in (("e2e_5hz", 5), ("e2e_200hz", 200)):
+        s = cases[name]
+        assert s["sent"] == sent and s["answered"] == s["n"] > 0
+        check_summary(name, s)
+        assert s["ratios"]["p99_share_of_budget"] > 0
+    assert cases["e2e_5hz"]["dropped"] == 0
+    node_sched = cases["e2e_200hz"]["sched"]["node"]
+    assert node_sched is None or node_sched["cpu_us_per_scan"] > 0
+    parts = ("driver_publish_200hz", "serialise_laserscan_360", "deserialise_twiststamped",
+             "executor_spin_once")  # fmt: skip
+    for name in parts:
+        check_summary(name, cases[name])
+    assert e2e["ramp"] and e2e["ramp"][0]["rate_hz"] == 100.0
+    assert all(step["driver_stalls"] >= 0 and step["attempt"] in (1, 2) for step in e2e["ramp"])
+    node = e2e["profile"]["node_us_per_scan"]
+    assert e2e["profile"]["node_scans"] > 0
+    assert node["publish_us"] > 0 and node["take_us"] > 0 and node["controller_step_us"] > 0
+    assert (tmp_path / "profile_node.txt").read_text().count("_on_scan") >= 1
+    assert e2e["notes"] and result["goals"]["e2e_5hz_p99_le_2ms"]["met"] in (True, False)
+
+
+@pytest.mark.ros
+def test_ros_node_that_cannot_start_is_one_error(tmp_path):
+    pytest.importorskip("rclpy")
+    with pytest.raises(AisraError, match="aisra-node exited with status 2"):
+        run_end_to_end(E2EConfig(tmp_path, duration=0.5, profile=False), quiet=True)
