@@ -123,20 +123,26 @@ class _Resampler:
         self.index = index[:, 0] if width == 1 else index
         self.covered = (index < m).any(axis=1)
 
-    def __call__(self, ranges: npt.NDArray[np.floating], invalid_value: float) -> Preprocessed:
+    def __call__(self, r: npt.NDArray[np.float32], invalid_value: float) -> Preprocessed:
+        """Resample float32 ranges of shape ``(count,)`` or ``(n, count)``."""
         g = self.geometry
-        r = np.asarray(ranges, dtype=np.float32)
-        with np.errstate(invalid="ignore"):
-            valid = (r >= g.range_min) & (r <= g.range_max) & (r > 0.0)  # NaN compares False
+        valid = r >= g.range_min  # NaN compares False
+        valid &= r <= g.range_max
+        if g.range_min <= 0.0:
+            valid &= r > 0.0  # 0.0 is a missing return even where range_min says 0
         work = np.empty((*r.shape[:-1], g.count + 1), dtype=np.float32)
-        np.copyto(work[..., :-1], r)
-        work[..., :-1][~valid] = np.inf
-        work[..., -1] = np.inf
+        body = work[..., :-1]
+        np.copyto(body, r)
+        body[~valid] = np.inf
+        work[..., -1] = np.inf  # the column that padded bins and unseen beams point at
         picked = work[..., self.index]
         out = picked if picked.ndim == r.ndim else picked.min(axis=-1)
-        out[np.isinf(out)] = invalid_value
-        invalid = g.count - np.count_nonzero(valid, axis=-1)
-        return Preprocessed(out, np.asarray(invalid, dtype=np.int64))
+        out[out == np.inf] = invalid_value
+        if r.ndim == 1:
+            invalid = np.asarray(g.count - np.count_nonzero(valid), dtype=np.int64)
+        else:
+            invalid = (g.count - np.count_nonzero(valid, axis=-1)).astype(np.int64)
+        return Preprocessed(out, invalid)
 
 
 @lru_cache(maxsize=64)
@@ -169,7 +175,7 @@ def preprocess_scan(
     share ``geometry``. Returns float32 ranges of shape ``(beams,)`` or ``(n, beams)`` and the count
     of invalid raw returns per scan. Raises :class:`ScanError` for unusable geometry.
     """
-    arr = np.asarray(ranges)
+    arr = np.asarray(ranges, dtype=np.float32)
     if arr.ndim not in (1, 2) or arr.shape[-1] != geometry.count:
         raise ScanError(
             f"scan has {arr.shape[-1] if arr.ndim else 0} ranges but its geometry says "
