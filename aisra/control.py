@@ -155,9 +155,8 @@ def velocity_table(
     return table
 
 
-class _FrontMask(NamedTuple):
-    mask: npt.NDArray[np.bool_]
-    any: bool
+class _FrontBeams(NamedTuple):
+    beams: npt.NDArray[np.intp]  # sensor beams within stop_half_angle of straight ahead
 
 
 class Controller:
@@ -170,7 +169,7 @@ class Controller:
         self.classes: list[str] = list(policy.classes)
         self.table = velocity_table(self.classes, policy.meta.velocities, self.config)
         self.stats = ControlStats()
-        self._masks: dict[ScanGeometry, _FrontMask] = {}
+        self._masks: dict[ScanGeometry, _FrontBeams] = {}
         self._window = np.zeros(self.config.smoothing, dtype=np.int64)
         self._filled = 0
         self._next = 0
@@ -246,18 +245,19 @@ class Controller:
         front = self._masks.get(geometry)
         if front is None:
             front = self._front_mask(geometry)
-        if not front.any:
+        if not len(front.beams):
             return math.inf
-        sector = ranges[front.mask]
-        with np.errstate(invalid="ignore"):
-            valid = (sector >= geometry.range_min) & (sector <= geometry.range_max) & (sector > 0)
-        return float(sector[valid].min()) if valid.any() else math.inf
+        sector = ranges[front.beams]
+        ok = sector >= geometry.range_min  # NaN compares False
+        ok &= sector <= geometry.range_max
+        if geometry.range_min <= 0.0:
+            ok &= sector > 0.0
+        return float(np.where(ok, sector, np.inf).min())
 
-    def _front_mask(self, geometry: ScanGeometry) -> _FrontMask:
+    def _front_mask(self, geometry: ScanGeometry) -> _FrontBeams:
         angles = geometry.angle_min + np.arange(geometry.count) * geometry.angle_increment
         wrapped = np.abs(np.mod(angles + math.pi, TWO_PI) - math.pi)
-        mask = wrapped <= self.config.stop_half_angle + 1e-9
-        front = _FrontMask(mask, bool(mask.any()))
+        front = _FrontBeams(np.flatnonzero(wrapped <= self.config.stop_half_angle + 1e-9))
         if len(self._masks) >= 16:  # a sensor's geometry is fixed; bound it anyway
             self._masks.clear()
         self._masks[geometry] = front
