@@ -1,0 +1,266 @@
+"""``aisra-sim``: record demonstration bags, score policies in closed loop, export maps."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from aisra.errors import AisraError
+from aisra.sim.world import BUILTIN_WORLDS
+
+
+def _positive(kind: type[float] | type[int]):  # type: ignore[no-untyped-def]
+    def parse(text: str) -> float | int:
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+        if not value > 0:
+            raise argparse.ArgumentTypeError(f"must be positive, got {text}")
+        return value
+
+    return parse
+
+
+def _world_help() -> str:
+    return f"a built-in world ({', '.join(BUILTIN_WORLDS)}) or a ROS map_server YAML"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="aisra-sim", description=__doc__)
+    sub = p.add_subparsers(dest="command", required=True)
+
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--world", default="room", help=_world_help())
+    common.add_argument("--seed", type=int, default=1, help="seeds start pose, noise, driver")
+    common.add_argument("--quiet", action="store_true", help="no progress bar")
+    common.add_argument("--debug", action="store_true", help="show tracebacks")
+
+    r = sub.add_parser("record", parents=[common], help="record a demonstration bag")
+    r.add_argument("--minutes", type=_positive(float), default=30.0)
+    r.add_argument("-o", "--output", required=True, help="the bag to write (must not exist)")
+    r.add_argument(
+        "--format",
+        choices=("rosbag1", "sqlite3", "mcap"),
+        help="bag format (default from the name: .bag → rosbag1, .mcap → mcap, else sqlite3)",
+    )
+    r.add_argument(
+        "--policy",
+        metavar="MODEL_DIR",
+        help="DAgger: let this model drive (see --beta) while /joy records the scripted "
+        "driver's commands",
+    )
+    r.add_argument("--beta", type=float, default=0.5, help="DAgger: chance the teacher drives")
+    r.set_defaults(func=cmd_record)
+
+    d = sub.add_parser("drive", parents=[common], help="score drivers in closed loop")
+    d.add_argument("--model", help="a model directory (model.onnx + model.json)")
+    d.add_argument("--minutes", type=_positive(float), default=10.0)
+    d.add_argument("-o", "--out", default="drive_out", help="directory for drive.json + PNG")
+    d.add_argument("--ros", action="store_true", help="drive the model through the ROS 2 node")
+    d.add_argument("--no-reference", action="store_true", help="skip scripted and baseline")
+    d.add_argument("--stop-distance", type=float, help="the controller's stop zone (m)")
+    d.add_argument("--smoothing", type=int, help="the controller's vote window (scans)")
+    d.add_argument("--min-confidence", type=float, help="the controller's confidence floor")
+    d.add_argument(
+        "--stuck-seconds",
+        type=float,
+        default=30.0,
+        help="no progress this long is an intervention (0: never)",
+    )
+    d.set_defaults(func=cmd_drive)
+
+    m = sub.add_parser("map", parents=[common], help="write a world as a map_server YAML + PGM")
+    m.add_argument("-o", "--output", required=True, help="the YAML to write")
+    m.set_defaults(func=cmd_map)
+
+    s = sub.add_parser("speed", parents=[common], help="measure the simulator's speed")
+    s.add_argument("--seconds", type=_positive(float), default=300.0, help="simulated seconds")
+    s.set_defaults(func=cmd_speed)
+    return p
+
+
+def _progress(args: argparse.Namespace, total: float, desc: str):  # type: ignore[no-untyped-def]
+    from tqdm import tqdm
+
+    return tqdm(
+        total=round(total),
+        desc=desc,
+        unit="sim s",
+        disable=args.quiet,
+        file=sys.stderr,
+        leave=False,
+    )
+
+
+def cmd_record(args: argparse.Namespace) -> int:
+    from aisra.sim.record import label_counts, record
+    from aisra.sim.world import get_world
+
+    world = get_world(args.world)
+    learner = None
+    if args.policy:
+        from aisra.sim.drive import PolicyDriver
+
+        learner = PolicyDriver(args.policy)
+    if Path(args.output).exists():
+        raise AisraError("exists already; not overwriting", args.output)
+    with _progress(args, args.minutes * 60, f"record {world.name}") as bar:
+        episode, recorder = record(
+            world,
+            args.output,
+            minutes=args.minutes,
+            seed=args.seed,
+            fmt=args.format,
+            progress=bar,
+            learner=learner,
+            beta=args.beta,
+        )
+    summary = {
+        "bag": str(args.output),
+        "world": world.name,
+        "minutes": args.minutes,
+        "seed": args.seed,
+        "driven_by": "scripted" if learner is None else f"dagger (beta {args.beta})",
+        "messages": recorder.counts,
+        "labels": label_counts(recorder),
+        "collisions": episode.collisions,
+        "distance_m": round(episode.distance, 1),
+        "sim_speed_x": episode.score()["sim_speed_x"],
+    }
+    print(json.dumps(summary))
+    return 0
+
+
+def _control_config(args: argparse.Namespace):  # type: ignore[no-untyped-def]
+    from aisra.control import ControlConfig
+
+    overrides = {
+        k: v
+        for k, v in {
+            "stop_distance": args.stop_distance,
+            "smoothing": args.smoothing,
+            "min_confidence": args.min_confidence,
+        }.items()
+        if v is not None
+    }
+    return ControlConfig(**overrides)
+
+
+def cmd_drive(args: argparse.Namespace) -> int:
+    from aisra.atomic import write_json
+    from aisra.sim.drive import (
+        PolicyDriver,
+        drive_report,
+        reference_drivers,
+        run_drivers,
+        score_table,
+    )
+    from aisra.sim.engine import Driver, SimConfig
+    from aisra.sim.plot import plot_episodes
+    from aisra.sim.world import get_world
+
+    if args.stuck_seconds < 0:
+        raise AisraError("--stuck-seconds must be 0 (off) or positive")
+    if args.ros and not args.model:
+        raise AisraError("--ros needs --model")
+    world = get_world(args.world)
+    config = SimConfig(stuck_seconds=args.stuck_seconds)
+    drivers: list[Driver] = []
+    ros_session = None
+    if args.model:
+        if args.ros:
+            from aisra.sim.ros_driver import RosNodeDriver
+
+            ros_session = RosNodeDriver(args.model, _control_config(args))
+            drivers.append(ros_session)
+        else:
+            drivers.append(PolicyDriver(args.model, _control_config(args)))
+    if not args.no_reference:
+        drivers.extend(reference_drivers(args.seed))
+    if not drivers:
+        raise AisraError("nothing to drive: give --model or drop --no-reference")
+    try:
+        with _progress(args, args.minutes * 60 * len(drivers), f"drive {world.name}") as bar:
+            episodes = run_drivers(
+                world, drivers, minutes=args.minutes, seed=args.seed, config=config, progress=bar
+            )
+    finally:
+        if ros_session is not None:
+            ros_session.close()
+    out = Path(args.out)
+    report = drive_report(
+        episodes,
+        world=world,
+        minutes=args.minutes,
+        seed=args.seed,
+        model=args.model,
+        config=config,
+    )
+    if args.model:
+        report["control"] = dataclasses.asdict(_control_config(args))
+        report["control"]["velocities"] = dict(report["control"]["velocities"])
+        report["through"] = "ros2 node over DDS" if args.ros else "aisra.control.Controller"
+    write_json(out / "drive.json", report)
+    plot_episodes(world, episodes, out / "trajectory.png")
+    print(score_table([ep.score() for ep in episodes]))
+    print(f"wrote {out / 'drive.json'} and {out / 'trajectory.png'}")
+    return 0
+
+
+def cmd_map(args: argparse.Namespace) -> int:
+    from aisra.sim.world import get_world, save_map_yaml
+
+    world = get_world(args.world)
+    path = save_map_yaml(world, args.output)
+    print(f"wrote {path} and {path.with_suffix('.pgm')}")
+    return 0
+
+
+def cmd_speed(args: argparse.Namespace) -> int:
+    from aisra.sim.driver import ScriptedDriver
+    from aisra.sim.engine import Simulator
+    from aisra.sim.world import get_world
+
+    world = get_world(args.world)
+    sim = Simulator(world, seed=args.seed)
+    n = max(1, round(args.seconds * sim.config.laser.rate_hz))
+    t0 = time.perf_counter()
+    for _ in range(n):
+        sim.scan()
+    laser_wall = time.perf_counter() - t0
+    episode = Simulator(world, seed=args.seed).run(ScriptedDriver(seed=args.seed), args.seconds)
+    result = {
+        "world": world.name,
+        "scans": n,
+        "scan_ms": round(1e3 * laser_wall / n, 3),
+        "laser_only_x": round(args.seconds / laser_wall, 1),
+        "closed_loop_x": round(args.seconds / episode.wall_seconds, 1),
+        "note": "simulated s per wall s; closed loop = laser + physics + scripted driver",
+    }
+    print(json.dumps(result))
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except AisraError as e:
+        if args.debug:
+            raise
+        print(f"aisra-sim: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("aisra-sim: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,134 @@
+"""An LDS-01-like 2D laser: 360 beams over the full circle, 0.12–3.5 m, noise and dropouts.
+
+Ray casting is vectorised over all beams at once: every beam is sampled at half-cell steps from
+the free disc round the sensor (known from the world's distance transform) out to the maximum
+range; between the last free and the first occupied sample the ray crosses at most one x and one
+y cell boundary, and the first crossing into an occupied cell is the exact hit. Distances to
+cell-aligned walls therefore come out exact, which the tests check against hand-computed values.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+import numpy.typing as npt
+
+from aisra.scan import ScanGeometry
+from aisra.sim.world import World
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class LaserConfig:
+    """The sensor model; defaults follow the LDS-01 on a TurtleBot3 Burger."""
+
+    beams: int = 360
+    rate_hz: float = 5.0
+    range_min: float = 0.12
+    range_max: float = 3.5
+    noise_std: float = 0.01  # m, Gaussian, on every valid return
+    dropout: float = 0.01  # chance that a return is missing (reported as 0.0)
+    angle_min: float = 0.0
+
+    @property
+    def angle_increment(self) -> float:
+        return 2.0 * math.pi / self.beams
+
+    @property
+    def geometry(self) -> ScanGeometry:
+        return ScanGeometry(
+            angle_min=self.angle_min,
+            angle_increment=self.angle_increment,
+            count=self.beams,
+            range_min=self.range_min,
+            range_max=self.range_max,
+        )
+
+    @property
+    def period(self) -> float:
+        return 1.0 / self.rate_hz
+
+
+class Laser:
+    """Casts the beams of ``config`` in ``world``."""
+
+    def __init__(self, world: World, config: LaserConfig | None = None) -> None:
+        self.world = world
+        self.config = config or LaserConfig()
+        c = self.config
+        beams = np.arange(c.beams, dtype=np.float64)
+        self.angles: FloatArray = c.angle_min + beams * c.angle_increment
+        self.step = world.resolution / 2.0
+
+    @cached_property
+    def _offsets(self) -> FloatArray:
+        n = math.ceil((self.config.range_max + self.world.resolution) / self.step) + 1
+        return np.arange(n, dtype=np.float64) * self.step
+
+    def cast(self, x: float, y: float, yaw: float) -> FloatArray:
+        """True distance along each beam to the first occupied cell (``inf`` beyond range)."""
+        w = self.world
+        res = w.resolution
+        theta = yaw + self.angles
+        dx, dy = np.cos(theta), np.sin(theta)
+        t0 = w.clearance_bound(x, y)
+        ts = t0 + self._offsets
+        ts = ts[ts <= self.config.range_max + res]
+        px = x + dx[:, None] * ts[None, :]
+        py = y + dy[:, None] * ts[None, :]
+        ix, iy = w.cells(px, py)
+        hit = w.occupied_at_cells(ix, iy)
+        any_hit = hit.any(axis=1)
+        first = hit.argmax(axis=1)
+        dist = self._refine(x, y, dx, dy, ts, first)
+        dist = np.where(any_hit, dist, np.inf)
+        dist = np.where(dist > self.config.range_max, np.inf, dist)
+        return dist
+
+    def _refine(
+        self,
+        x: float,
+        y: float,
+        dx: FloatArray,
+        dy: FloatArray,
+        ts: FloatArray,
+        first: npt.NDArray[np.intp],
+    ) -> FloatArray:
+        """The exact distance at which each ray enters its first occupied cell.
+
+        Between the last free sample and the first occupied one (half a cell apart) a ray
+        crosses at most one x and one y cell boundary; the first crossing into an occupied cell
+        is the hit.
+        """
+        w = self.world
+        res = w.resolution
+        t_prev = ts[np.maximum(first - 1, 0)]
+        cx, cy = w.cells(x + dx * t_prev, y + dy * t_prev)
+        sx = np.where(dx > 0, 1, -1)
+        sy = np.where(dy > 0, 1, -1)
+        bx = w.origin[0] + (cx + (sx > 0)) * res
+        by = w.origin[1] + (cy + (sy > 0)) * res
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tx = np.where(np.abs(dx) > 1e-12, (bx - x) / dx, np.inf)
+            ty = np.where(np.abs(dy) > 1e-12, (by - y) / dy, np.inf)
+        x_first = tx <= ty
+        t1 = np.where(x_first, tx, ty)
+        t2 = np.where(x_first, ty, tx)
+        occ1 = w.occupied_at_cells(np.where(x_first, cx + sx, cx), np.where(x_first, cy, cy + sy))
+        dist = np.where(occ1, t1, t2)
+        dist = np.clip(dist, t_prev, ts[first])
+        return np.where(first == 0, ts[0], dist)
+
+    def scan(self, x: float, y: float, yaw: float, rng: np.random.Generator) -> np.ndarray:
+        """One LaserScan's ``ranges`` (float32): noisy, 0.0 where a return is missing."""
+        c = self.config
+        true = self.cast(x, y, yaw)
+        noisy = true + rng.normal(0.0, c.noise_std, size=true.shape) if c.noise_std > 0 else true
+        valid = np.isfinite(noisy) & (noisy >= c.range_min) & (noisy <= c.range_max)
+        if c.dropout > 0:
+            valid &= rng.random(true.shape) >= c.dropout
+        return np.where(valid, noisy, 0.0).astype(np.float32)

@@ -1,0 +1,107 @@
+"""The closed loop through the deployed path: ``aisra-node`` in its own process, over DDS.
+
+The simulator publishes each scan as a sensor_msgs/LaserScan and drives with the Twist the node
+answers on ``cmd_vel``. The node runs with a private ``ROS_DOMAIN_ID`` and localhost discovery
+(``ros_nodes.harness``). Simulated time waits for each answer, so the score is the node's own,
+whatever the DDS latency. Importing this module needs rclpy.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+import numpy.typing as npt
+
+from aisra.errors import AisraError
+from aisra.scan import ScanGeometry
+from aisra.sim.driver import Command
+
+if TYPE_CHECKING:
+    from aisra.control import ControlConfig
+
+
+def node_params(model_dir: Path | str, config: ControlConfig | None) -> dict[str, object]:
+    """The node's parameters for ``model_dir`` and the controller settings of ``config``."""
+    from aisra.control import ControlConfig
+
+    c = config or ControlConfig()
+    params: dict[str, object] = {
+        "model_dir": str(Path(model_dir).resolve()),
+        "intra_op_threads": 1,
+        "stop_distance": c.stop_distance,
+        "stop_half_angle": c.stop_half_angle,
+        "min_confidence": c.min_confidence,
+        "low_confidence": c.low_confidence,
+        "smoothing": c.smoothing,
+        "max_linear": c.max_linear,
+        "max_angular": c.max_angular,
+        "linear_scale": c.linear_scale,
+        "angular_scale": c.angular_scale,
+        # simulated time runs faster than the wall clock: never let the watchdog step in
+        "scan_timeout": 3600.0,
+    }
+    for name, (lin, ang) in c.velocities.items():
+        params[f"velocities.{name}"] = [float(lin), float(ang)]
+    return params
+
+
+class RosNodeDriver:
+    """A driver whose every decision is the real node's answer to the scan, over DDS."""
+
+    name = "model (ros)"
+
+    def __init__(
+        self,
+        model_dir: Path | str,
+        config: ControlConfig | None = None,
+        domain_id: int | None = None,
+        timeout: float = 10.0,
+    ) -> None:
+        try:
+            from ros_nodes.harness import NodeProcess, ScanClient
+        except ImportError as e:
+            raise AisraError(f"--ros needs ROS 2 (rclpy) in this Python: {e}") from None
+        self.timeout = timeout
+        self._logs = tempfile.TemporaryDirectory(prefix="aisra-sim-ros-")
+        self.node = NodeProcess(
+            params=node_params(model_dir, config), domain_id=domain_id, log_dir=self._logs.name
+        )
+        self.client: ScanClient | None = None
+        try:
+            self.node.__enter__()
+            self.client = ScanClient(domain_id=self.node.domain_id, name="aisra_sim")
+            self.client.wait_connected()
+        except Exception as e:
+            self.close()
+            raise AisraError(f"the ROS node did not come up: {str(e).splitlines()[0]}") from None
+        self.scans = 0
+
+    def reset(self) -> None:
+        pass  # the node keeps its own vote window; an intervention does not restart it
+
+    def decide(self, ranges: npt.NDArray[np.float32], geometry: ScanGeometry) -> Command:
+        assert self.client is not None
+        reply = self.client.request(ranges, geometry, timeout=self.timeout)
+        self.client.clear()  # keep the collected messages short: one scan in flight at a time
+        self.scans += 1
+        pred = reply.prediction
+        name = "" if pred is None else pred.class_name or pred.reason
+        if pred is not None and pred.class_name and pred.reason:
+            name = f"{pred.class_name}/{pred.reason}"
+        return Command(name or "?", reply.command.linear, reply.command.angular)
+
+    def close(self) -> None:
+        if self.client is not None:
+            self.client.close()
+            self.client = None
+        self.node.stop()
+        self._logs.cleanup()
+
+    def __enter__(self) -> RosNodeDriver:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()

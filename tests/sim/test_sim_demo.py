@@ -1,0 +1,33 @@
+"""The main job end to end, shortened: record, extract, train, DAgger, drive the unseen world."""
+
+from __future__ import annotations
+
+import json
+
+from aisra.demo import main
+
+
+def test_demo_runs_the_whole_pipeline_on_an_unseen_world(tmp_path, capsys) -> None:
+    out = tmp_path / "demo_out"
+    argv = ["--out", str(out), "--train-worlds", "room,clutter:2", "--minutes", "0.5"]
+    argv += ["--dagger-worlds", "house", "--dagger-minutes", "0.3", "--drive-minutes", "0.3"]
+    argv += ["--dagger-rounds", "1"]
+    assert main([*argv, "--epochs", "3", "--quiet"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["test_world"] == "corridor"
+    assert set(summary["results"]) == {"model", "scripted", "baseline"}
+    assert summary["results"]["model"]["elapsed_s"] == 18.0
+    assert len(summary["files"]["bags"]) == 3  # two demonstrations, one DAgger round
+    assert (out / "drive" / "trajectory.png").is_file()
+    assert (out / "drive_round0" / "drive.json").is_file()
+    assert (out / "model_round1" / "model.onnx").is_file()
+    printed = capsys.readouterr().out
+    assert "closed-loop score in world 'corridor'" in printed
+    # a re-run starts afresh instead of failing on the bags it wrote before
+    assert main([*argv[:-2], "--epochs", "3", "--dagger-rounds", "0", "--quiet"]) == 0
+    assert not (out / "model_round1").exists()
+
+
+def test_demo_refuses_to_test_on_a_training_world(tmp_path, capsys) -> None:
+    assert main(["--out", str(tmp_path), "--train-worlds", "room,corridor", "--quiet"]) == 2
+    assert "must not be a training world" in capsys.readouterr().err
