@@ -10,6 +10,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from aisra.cli import run_cli
 from aisra.errors import AisraError
 from aisra.sim.world import BUILTIN_WORLDS
 
@@ -248,18 +249,7 @@ def cmd_speed(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
-        return int(args.func(args))
-    except AisraError as e:
-        if args.debug:
-            raise
-        print(f"aisra-sim: {e}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("aisra-sim: interrupted", file=sys.stderr)
-        return 130
+    return run_cli(build_parser(), lambda args: int(args.func(args)), argv)
 
 
 if __name__ == "__main__":
