@@ -4,7 +4,6 @@
 - ``params``: its parameters and defaults (``config/aisra.yaml``); ``prediction``: the
   ``~/prediction`` message; ``stats``: the latency window of ``/diagnostics``.
 - ``harness``: start the node in a subprocess and talk to it over DDS (tests, benchmarks, sim).
-- ``fixtures``: a small model trained on synthetic scans (tests and benchmarks; needs torch).
 - ``package.xml``, ``setup.py``, ``setup.cfg``, ``resource/``, ``launch/``, ``config/``: the
   ament_python package ``aisra_ros`` for a colcon workspace on the robot.
 """

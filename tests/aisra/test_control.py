@@ -22,7 +22,7 @@ from aisra.policy import OnnxPolicy
 from aisra.scan import ScanGeometry
 
 pytest.importorskip("torch")
-fixtures = pytest.importorskip("ros_nodes.fixtures")
+fixtures = pytest.importorskip("tests.ros_nodes.synthetic")
 
 G360 = fixtures.canonical_geometry(360)
 # A 720-beam scan starting behind the robot, and a 180° scan centred ahead.
@@ -35,7 +35,7 @@ FRONT_CLASSES = [c for c in CLASS_NAMES if math.cos(fixtures.class_bearing(c)) >
 
 @pytest.fixture(scope="module")
 def policy(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> OnnxPolicy:
-    cache = request.config.cache
+    cache = getattr(request.config, "cache", None)
     root = Path(cache.mkdir("aisra-models")) if cache else tmp_path_factory.mktemp("models")
     return OnnxPolicy(fixtures.cached_synthetic_model(root))
 

@@ -23,12 +23,12 @@ def synthetic_model(
     request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
 ) -> Path:
     """A model directory: ``training.nets.MLP`` trained for a few hundred Adam steps on
-    synthetic scans whose class is the bearing of one obstacle (see ``ros_nodes.fixtures``),
+    synthetic scans whose class is the bearing of one obstacle (see ``tests.ros_nodes.synthetic``),
     exported with ``training.export.export_artifact``. Cached across test modules and runs."""
     pytest.importorskip("torch")
-    from ros_nodes.fixtures import cached_synthetic_model
+    from tests.ros_nodes.synthetic import cached_synthetic_model
 
-    cache = request.config.cache
+    cache = getattr(request.config, "cache", None)
     root = Path(cache.mkdir("aisra-models")) if cache else tmp_path_factory.mktemp("models")
     return cached_synthetic_model(root)
 

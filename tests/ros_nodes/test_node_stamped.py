@@ -15,8 +15,8 @@ from aisra.policy import OnnxPolicy
 pytest.importorskip("rclpy")
 pytestmark = pytest.mark.ros
 
-from ros_nodes.fixtures import canonical_geometry, synthetic_ranges  # noqa: E402
 from ros_nodes.harness import NodeProcess, ScanClient  # noqa: E402
+from tests.ros_nodes.synthetic import canonical_geometry, synthetic_ranges  # noqa: E402
 
 G360 = canonical_geometry(360)
 TIMEOUT = 10.0

@@ -108,8 +108,8 @@ def test_starting_the_node_imports_no_desktop_libraries(
 
 
 def test_shutdown_publishes_a_zero_velocity(synthetic_model: Path, tmp_path: Path) -> None:
-    from ros_nodes.fixtures import canonical_geometry, synthetic_ranges
     from ros_nodes.harness import ScanClient
+    from tests.ros_nodes.synthetic import canonical_geometry, synthetic_ranges
 
     g = canonical_geometry()
     # A long watchdog timeout: the zero must be the shutdown's, not the watchdog's.

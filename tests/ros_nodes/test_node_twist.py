@@ -17,8 +17,8 @@ from aisra.scan import ScanGeometry
 pytest.importorskip("rclpy")
 pytestmark = pytest.mark.ros
 
-from ros_nodes.fixtures import canonical_geometry, class_bearing, synthetic_ranges  # noqa: E402
 from ros_nodes.harness import Command, NodeProcess, ScanClient  # noqa: E402
+from tests.ros_nodes.synthetic import canonical_geometry, class_bearing, synthetic_ranges  # noqa: E402
 
 G360 = canonical_geometry(360)
 G720 = ScanGeometry(-math.pi, 2 * math.pi / 720, 720, 0.12, 3.5)

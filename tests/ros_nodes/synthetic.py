@@ -4,8 +4,7 @@ The world is simple on purpose: every scan sees a wall at a random distance all 
 obstacle whose bearing says the class (class ``k`` of :data:`aisra.labels.CLASS_NAMES` has its
 obstacle centred at ``20° + 40°·k``). Some scans also carry a small near spot at a random bearing
 (which the model learns to ignore) or see only their front half (a 180° sensor), so the model
-copes with the stop-zone and field-of-view tests. Training needs torch and scikit-learn; nothing
-on the robot imports this module.
+copes with the stop-zone and field-of-view tests. Training needs torch and scikit-learn.
 """
 
 from __future__ import annotations
@@ -84,39 +83,25 @@ def train_synthetic_model(
     classes: Sequence[str] = CLASS_NAMES,
     beams: int = 360,
     hidden: Sequence[int] = (64,),
-    steps: int = 300,
+    epochs: int = 70,
     seed: int = 0,
 ) -> ModelMeta:
-    """Train ``training.nets.MLP`` for ``steps`` Adam steps and export it to ``out_dir``."""
-    import torch
-    from sklearn.preprocessing import MinMaxScaler
-
+    """Fit aisra-train's pipeline (min-max scaler + MLP) and export it to ``out_dir``."""
     from aisra.scaler import scaler_to_dict
     from training.export import export_artifact
-    from training.nets import MLP
+    from training.train import make_pipeline
 
     x, y = training_set(60, classes, beams, seed)
-    scaler = MinMaxScaler().fit(x)
-    xs = torch.as_tensor(scaler.transform(x), dtype=torch.float32)
-    ys = torch.as_tensor(y)
-    gen = torch.Generator().manual_seed(seed)
-    mlp = MLP(beams, list(hidden), len(classes), generator=gen)
-    opt = torch.optim.Adam(mlp.parameters(), lr=3e-3)
-    loss_fn = torch.nn.CrossEntropyLoss()
-    for _ in range(steps):
-        idx = torch.randint(0, len(ys), (128,), generator=gen)
-        opt.zero_grad()
-        loss = loss_fn(mlp(xs[idx]), ys[idx])
-        loss.backward()
-        opt.step()
-    mlp.eval()
+    pipe = make_pipeline(
+        hidden=tuple(hidden), epochs=epochs, batch_size=128, learning_rate=3e-3, seed=seed
+    ).fit(x, y)  # y indexes ``classes``, so the model's outputs come in that order
     return export_artifact(
-        mlp,
+        pipe["mlp"].model_,
         out_dir,
         classes=list(classes),
         beams=beams,
-        scaler=scaler_to_dict(scaler),
-        training={"synthetic": True, "steps": steps, "seed": seed},
+        scaler=scaler_to_dict(pipe["scale"]),
+        training={"synthetic": True, "epochs": epochs, "seed": seed},
     )
 
 
@@ -129,13 +114,16 @@ def cached_synthetic_model(cache_dir: Path | str, **options: object) -> Path:
     """
     import torch
 
+    import training.estimator
     import training.export
+    import training.loop
     import training.nets
     from aisra import artifact
 
     h = hashlib.sha256(repr(sorted(options.items())).encode())
     h.update(torch.__version__.encode())
-    for module in (__file__, training.nets.__file__, training.export.__file__, artifact.__file__):
+    sources = (training.estimator, training.export, training.loop, training.nets, artifact)
+    for module in (__file__, *(m.__file__ for m in sources)):
         h.update(Path(str(module)).read_bytes())
     out = Path(cache_dir) / f"synthetic-{h.hexdigest()[:16]}"
     try:
