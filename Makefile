@@ -31,8 +31,10 @@ pytest: $(STAMP)
 
 test: lint typecheck pytest
 
-bench: $(STAMP)
+bench: $(STAMP)  # each prints its figures; see README for the full-size runs
 	$(BIN)/python benchmarks/bench_extract.py
+	$(BIN)/python benchmarks/bench_train.py --grid-epoch-scale 0.05
+	$(BIN)/aisra-bench -o bench_out --ros
 
 clean:
 	rm -rf $(VENV) demo_out .pytest_cache .mypy_cache .ruff_cache
