@@ -276,7 +276,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        node.get_logger().info("stopping: publishing a zero velocity")
     finally:
         if rclpy.ok() and node.enabled:
             node.publish_stop()
