@@ -42,24 +42,3 @@ def scaler_arrays(d: dict[str, Any]) -> tuple[npt.NDArray[np.float64], npt.NDArr
     if scale.shape != offset.shape or scale.ndim != 1 or not np.isfinite(scale).all():
         raise AisraError("scaler's scale and min must be finite vectors of one length")
     return scale, offset
-
-
-def transform(x: npt.ArrayLike, d: dict[str, Any]) -> npt.NDArray[np.float64]:
-    scale, offset = scaler_arrays(d)
-    return np.asarray(x, dtype=np.float64) * scale + offset
-
-
-def scaler_from_dict(d: dict[str, Any]) -> MinMaxScaler:
-    """A fitted scikit-learn ``MinMaxScaler`` rebuilt from its dict."""
-    from sklearn.preprocessing import MinMaxScaler
-
-    scale, offset = scaler_arrays(d)
-    s = MinMaxScaler(feature_range=tuple(d["feature_range"]))
-    s.scale_ = scale
-    s.min_ = offset
-    s.data_min_ = np.asarray(d["data_min"], dtype=np.float64)
-    s.data_max_ = np.asarray(d["data_max"], dtype=np.float64)
-    s.data_range_ = s.data_max_ - s.data_min_
-    s.n_samples_seen_ = int(d["n_samples_seen"])
-    s.n_features_in_ = int(scale.shape[0])
-    return s

@@ -121,7 +121,6 @@ class _Resampler:
             elif near_ok[i]:
                 index[i, 0] = nearest[i]
         self.index = index[:, 0] if width == 1 else index
-        self.covered = (index < m).any(axis=1)
 
     def __call__(self, r: npt.NDArray[np.float32], invalid_value: float) -> Preprocessed:
         """Resample float32 ranges of shape ``(count,)`` or ``(n, count)``."""
@@ -188,9 +187,3 @@ def preprocess_scan(
 def canonical_angles(beams: int = DEFAULT_BEAMS) -> npt.NDArray[np.float64]:
     """Angle of each canonical beam in radians, in [0, 2π)."""
     return np.arange(beams, dtype=np.float64) * (TWO_PI / beams)
-
-
-def front_sector(beams: int, half_angle: float) -> npt.NDArray[np.bool_]:
-    """Mask of canonical beams within ``half_angle`` radians of straight ahead."""
-    a = canonical_angles(beams)
-    return np.minimum(a, TWO_PI - a) <= half_angle + 1e-9

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from aisra.errors import ScanError
-from aisra.scan import ScanGeometry, front_sector, preprocess_scan
+from aisra.scan import ScanGeometry, preprocess_scan
 
 DEG = math.pi / 180
 
@@ -152,9 +152,3 @@ def test_unusable_geometry_is_a_scan_error(geometry):
 def test_ranges_must_match_the_geometry():
     with pytest.raises(ScanError, match="ranges"):
         preprocess_scan(np.ones(359), lds01())
-
-
-def test_front_sector():
-    mask = front_sector(360, 30 * DEG)
-    assert mask.sum() == 61
-    assert mask[0] and mask[30] and mask[330] and not mask[31] and not mask[180]
