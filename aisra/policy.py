@@ -75,7 +75,7 @@ class OnnxPolicy:
             )
         self.providers: list[str] = self.session.get_providers()
         self._input = inputs[0].name
-        self._output = outputs[0].name
+        self._outputs = [outputs[0].name]
 
     @property
     def classes(self) -> list[str]:
@@ -90,7 +90,7 @@ class OnnxPolicy:
     def predict_proba(self, x: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
         """Class probabilities for preprocessed ranges, shape ``(n, beams)`` → ``(n, classes)``."""
         x2 = np.ascontiguousarray(x, dtype=np.float32).reshape(-1, self.meta.beams)
-        out: npt.NDArray[np.float32] = self.session.run([self._output], {self._input: x2})[0]
+        out: npt.NDArray[np.float32] = self.session.run(self._outputs, {self._input: x2})[0]
         return out
 
     def predict_scan(

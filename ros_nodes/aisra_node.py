@@ -9,6 +9,7 @@ Runtime imports: numpy, onnxruntime, rclpy, the message packages and ``aisra``.
 
 from __future__ import annotations
 
+import gc
 import signal
 import sys
 import time
@@ -273,6 +274,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         rclpy.logging.get_logger(NODE_NAME).fatal(f"cannot start: {e}")
         rclpy.try_shutdown()
         return 2
+    # Keep every object made so far (modules, the model, the node) out of the garbage
+    # collector's later passes: they live as long as the process, and scanning them is what
+    # makes the collector's occasional pauses long.
+    gc.collect()
+    gc.freeze()
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -89,7 +89,10 @@ def run_interleaved(
     ns = {case.name: np.empty(iterations, dtype=np.int64) for case in cases}
     hit = {case.name: np.zeros(iterations, dtype=np.bool_) for case in cases}
     clock = time.perf_counter_ns
+    # As the node does after start-up: collect, then keep what exists out of later collections
+    # (the imported libraries' objects), so the collector's passes stay short.
     gc.collect()
+    gc.freeze()
     for start in range(0, iterations, block):
         stop = min(start + block, iterations)
         for case in cases:
