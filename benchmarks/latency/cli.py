@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from aisra.atomic import write_json, write_text
+from aisra.cli import run_cli
 from aisra.errors import AisraError
 from benchmarks.latency.models import build_default_model, torch_available
 from benchmarks.latency.per_scan import PerScanConfig, run_per_scan
@@ -18,7 +19,7 @@ from benchmarks.latency.platform_info import platform_info
 from benchmarks.latency.report import REFERENCES, add_ratios, goals, markdown, text_table
 
 
-def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="aisra-bench",
         description="Latency of the scan → command path: per scan in one process, and end to "
@@ -52,13 +53,16 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     p.add_argument("--no-profile", action="store_true", help="skip the node profile (--ros)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument("--debug", action="store_true", help="tracebacks on errors")
-    args = p.parse_args(argv)
-    for name in ("scans", "warmup"):
-        if getattr(args, name) < (1 if name == "scans" else 0):
-            p.error(f"--{name} must be {'positive' if name == 'scans' else 'at least 0'}")
+    return p
+
+
+def check_args(args: argparse.Namespace) -> None:
+    if args.scans < 1:
+        raise AisraError("--scans must be positive")
+    if args.warmup < 0:
+        raise AisraError("--warmup must be at least 0")
     if args.ros_duration <= 0 or args.ramp_duration <= 0:
-        p.error("--ros-duration and --ramp-duration must be positive")
-    return args
+        raise AisraError("--ros-duration and --ramp-duration must be positive")
 
 
 class _NoProgress:
@@ -145,20 +149,18 @@ def run(args: argparse.Namespace, argv: Sequence[str]) -> dict[str, Any]:
     return result
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    args = parse_args(argv)
-    try:
-        result = run(args, argv)
-        write_json(args.out / "bench.json", result)
-        write_text(args.out / "bench.md", markdown(result))
-    except AisraError as e:
-        if args.debug:
-            raise
-        print(f"aisra-bench: {e}", file=sys.stderr)
-        return 2
+def _main(args: argparse.Namespace, argv: Sequence[str]) -> int:
+    check_args(args)
+    result = run(args, argv)
+    write_json(args.out / "bench.json", result)
+    write_text(args.out / "bench.md", markdown(result))
     print(f"wrote {args.out / 'bench.json'} and {args.out / 'bench.md'}", file=sys.stderr)
     return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    return run_cli(build_parser(), lambda args: _main(args, argv), argv)
 
 
 if __name__ == "__main__":
