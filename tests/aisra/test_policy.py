@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -48,6 +49,13 @@ def copy(model_dir, tmp_path):
     dst = tmp_path / "m"
     shutil.copytree(model_dir, dst)
     return dst
+
+
+def edit_meta(model: Path, **fields: object) -> None:
+    """Change fields of a copied model's model.json."""
+    meta = json.loads((model / "model.json").read_text())
+    meta.update(fields)
+    (model / "model.json").write_text(json.dumps(meta))
 
 
 def test_onnx_matches_torch_and_batches(model_dir):
@@ -102,9 +110,7 @@ def test_missing_files(model_dir, tmp_path):
 
 def test_schema_version_and_garbled_json(model_dir, tmp_path):
     m = copy(model_dir[0], tmp_path)
-    meta = json.loads((m / "model.json").read_text())
-    meta["schema_version"] = 99
-    (m / "model.json").write_text(json.dumps(meta))
+    edit_meta(m, schema_version=99)
     with pytest.raises(ModelError, match="schema_version is 99"):
         read_meta(m)
     (m / "model.json").write_text("{")
@@ -114,9 +120,7 @@ def test_schema_version_and_garbled_json(model_dir, tmp_path):
 
 def test_width_mismatch(model_dir, tmp_path):
     m = copy(model_dir[0], tmp_path)
-    meta = json.loads((m / "model.json").read_text())
-    meta["beams"] = 180
-    (m / "model.json").write_text(json.dumps(meta))
+    edit_meta(m, beams=180)
     with pytest.raises(ModelError, match="input width 360 does not match model.json's beams 180"):
         OnnxPolicy(m)
 
@@ -126,9 +130,7 @@ def test_corrupt_onnx_with_matching_checksum(model_dir, tmp_path):
 
     m = copy(model_dir[0], tmp_path)
     (m / "model.onnx").write_bytes(b"not an onnx graph")
-    meta = json.loads((m / "model.json").read_text())
-    meta["onnx_sha256"] = sha256_file(m / "model.onnx")
-    (m / "model.json").write_text(json.dumps(meta))
+    edit_meta(m, onnx_sha256=sha256_file(m / "model.onnx"))
     with pytest.raises(ModelError, match="onnxruntime cannot load it"):
         OnnxPolicy(m)
 
