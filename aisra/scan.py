@@ -104,22 +104,20 @@ class _Resampler:
         grid = np.arange(beams) * step
         # Sensor beams that fall in each canonical bin [θ_i − step/2, θ_i + step/2).
         bins = np.mod(np.floor(sensor / step + 0.5).astype(np.int64), beams)
-        members: list[list[int]] = [[] for _ in range(beams)]
-        for j, b in enumerate(bins.tolist()):
-            members[b].append(j)
+        counts = np.bincount(bins, minlength=beams)
         # Canonical beams with no sensor beam in their bin: the nearest one, if close enough.
         half_inc = 0.5 * abs(geometry.angle_increment) if m > 1 else 0.5 * step
         diff = np.abs(grid[:, None] - sensor[None, :])
         diff = np.minimum(diff, TWO_PI - diff)
         nearest = diff.argmin(axis=1)
         near_ok = diff[np.arange(beams), nearest] <= half_inc * (1.0 + 1e-6) + 1e-9
-        width = max(1, max(len(ms) for ms in members))
+        width = max(1, int(counts.max()))
         index = np.full((beams, width), m, dtype=np.intp)  # m points at a +inf column
-        for i, ms in enumerate(members):
-            if ms:
-                index[i, : len(ms)] = ms
-            elif near_ok[i]:
-                index[i, 0] = nearest[i]
+        order = np.argsort(bins, kind="stable")  # sensor beams grouped by bin, in beam order
+        rank = np.arange(m) - (np.cumsum(counts) - counts)[bins[order]]
+        index[bins[order], rank] = order
+        fill = (counts == 0) & near_ok
+        index[fill, 0] = nearest[fill]
         self.index = index[:, 0] if width == 1 else index
 
     def __call__(self, r: npt.NDArray[np.float32], invalid_value: float) -> Preprocessed:
