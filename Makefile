@@ -17,7 +17,7 @@ $(STAMP): pyproject.toml constraints.txt
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/python -m aisra.demo --out demo_out
+	$(BIN)/python -m sim.demo --out demo_out
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

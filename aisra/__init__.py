@@ -1,7 +1,11 @@
-"""AISRA's shared core: scan preprocessing, the drive-class schema and the model artifact format.
+"""AISRA's robot core: what runs on the robot, and what every other layer builds on.
 
-Everything in this package runs on the robot, so it needs numpy (and onnxruntime for the policy)
-and nothing heavier.
+Scan preprocessing (``scan``), the drive classes (``labels``), the model artifact (``artifact``),
+the onnxruntime policy (``policy``), the safety-layered decision (``control``), stamps, the error
+type, atomic file writing and the command-line runner.
+
+May import: the standard library, numpy and onnxruntime; nothing else, not even lazily (a test
+parses every import). Every other top-level package may import it.
 """
 
 __version__ = "0.1.0"

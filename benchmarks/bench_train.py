@@ -32,11 +32,11 @@ import torch
 import torch.nn.functional as F
 from torch.utils.data import DataLoader, TensorDataset
 
+from harness.synthetic import labeled_scans
 from training.estimator import make_optimizer, torch_threads, train_epoch
 from training.grid import STUDY_GRID, best_params, make_search
 from training.nets import MLP
 from training.parallel import fit_backend
-from training.synthetic import synthetic_scans
 
 STUDY_ROWS = 245_000
 CLASSES = ("forward", "left", "right")
@@ -98,7 +98,7 @@ def matmul_flops(n: int = 2048, repeat: int = 5) -> float:
 
 def loop_figures(args: argparse.Namespace) -> dict[str, Any]:
     sizes = [args.beams, *args.hidden, len(CLASSES)]
-    xs, labels = synthetic_scans(args.rows, args.beams, CLASSES, seed=0)
+    xs, labels = labeled_scans(args.rows, args.beams, CLASSES, seed=0)
     x = torch.from_numpy(xs)
     y = torch.from_numpy(np.searchsorted(np.asarray(CLASSES), labels).astype(np.int64))
     flops = training_flops_per_sample(sizes)
@@ -147,7 +147,7 @@ def loop_figures(args: argparse.Namespace) -> dict[str, Any]:
 
 def grid_figures(args: argparse.Namespace) -> dict[str, Any]:
     n = max(300, round(args.rows * args.grid_fraction))
-    xs, labels = synthetic_scans(n, args.beams, CLASSES, seed=1, label_noise=0.1)
+    xs, labels = labeled_scans(n, args.beams, CLASSES, seed=1, label_noise=0.1)
     grid = {k: list(v) for k, v in STUDY_GRID.items()}
     grid["epochs"] = sorted({max(1, round(e * args.grid_epoch_scale)) for e in grid["epochs"]})
     base = {"hidden": list(args.hidden), "n_threads": 1, "seed": 0}

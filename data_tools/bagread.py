@@ -119,9 +119,3 @@ def read_messages(
         raise
     except Exception as e:  # truncated chunks, bad CDR, sqlite/mcap errors
         raise AisraError(f"corrupt or truncated bag: {_first_line(e)}", path) from e
-
-
-def stamp_ns(msg: Any) -> int:
-    """A message header's stamp in nanoseconds."""
-    s = msg.header.stamp
-    return int(s.sec) * 1_000_000_000 + int(s.nanosec)

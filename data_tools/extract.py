@@ -19,6 +19,7 @@ from aisra.atomic import Staging, write_json
 from aisra.errors import AisraError
 from aisra.labels import CLASS_INDEX, CLASS_NAMES, parse_classes
 from aisra.scan import DEFAULT_BEAMS, RANGE_MAX, InvalidValue, ScanGeometry
+from aisra.stamps import stamp_to_ns
 from data_tools import bagread
 from data_tools.bagwrite import LASER_SCAN, TWIST
 from data_tools.labelsource import LABEL_TYPES, LabelCollector, LabelOptions
@@ -117,7 +118,7 @@ def read_bag(path: Path, name: str, options: ExtractOptions, quiet: bool) -> Bag
             for i, (conn, t, msg) in enumerate(
                 bagread.read_messages(reader, path, scan_conns + label_conns)
             ):
-                stamp = bagread.stamp_ns(msg) if header else t
+                stamp = stamp_to_ns(msg.header.stamp) if header else t
                 if conn.id in scan_ids:
                     scans.add(stamp, msg)
                 else:
@@ -196,7 +197,7 @@ def fit_scaler(parts: list[npt.NDArray[np.float32]], chunk: int = 16384) -> dict
     """scikit-learn's ``MinMaxScaler`` fitted chunk by chunk (bounded memory), as a dict."""
     from sklearn.preprocessing import MinMaxScaler
 
-    from aisra.scaler import scaler_to_dict
+    from data_tools.scaler import scaler_to_dict
 
     scaler = MinMaxScaler()
     for x in parts:

@@ -1,9 +1,11 @@
-"""The ROS 2 side of AISRA: the inference node and what runs and tests it.
+"""The ROS 2 node ``aisra_inference`` and its colcon package ``aisra_ros``: what runs on the robot.
 
-- ``aisra_node``: the rclpy node ``aisra_inference`` (console script ``aisra-node``).
-- ``params``: its parameters and defaults (``config/aisra.yaml``); ``prediction``: the
-  ``~/prediction`` message; ``stats``: the latency window of ``/diagnostics``.
-- ``harness``: start the node in a subprocess and talk to it over DDS (tests, benchmarks, sim).
+- ``aisra_node``: the rclpy node (console script ``aisra-node``).
+- ``params``: its parameter table, checks and run-time rules (no rclpy here).
+- ``interface``: the node's name and log/diagnostic names (no rclpy here).
+- ``prediction``: the ``~/prediction`` message; ``stats``: the latency window of ``/diagnostics``.
 - ``package.xml``, ``setup.py``, ``setup.cfg``, ``resource/``, ``launch/``, ``config/``: the
-  ament_python package ``aisra_ros`` for a colcon workspace on the robot.
+  ament_python package for a colcon workspace on the robot; it installs this package and ``aisra``.
+
+May import: ``aisra``, the standard library, numpy, rclpy and the ROS message packages.
 """

@@ -37,13 +37,10 @@ from aisra.errors import AisraError
 from aisra.labels import CLASS_NAMES
 from aisra.policy import OnnxPolicy
 from aisra.scan import ScanGeometry
+from ros_nodes.interface import DIAGNOSTIC_NAME, NODE_NAME, READY_MESSAGE
 from ros_nodes.params import DEFAULTS, DESCRIPTIONS, VELOCITY_PREFIX, NodeSettings, read_settings
 from ros_nodes.prediction import prediction_msg
 from ros_nodes.stats import LatencyWindow
-
-NODE_NAME = "aisra_inference"
-READY_MESSAGE = "aisra_inference ready"
-DIAGNOSTIC_NAME = "aisra_inference: inference"
 
 
 class InferenceNode(Node):

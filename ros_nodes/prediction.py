@@ -20,6 +20,7 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 from aisra.control import Decision
+from aisra.stamps import stamp_to_ns
 
 PREDICTION_NAME = "aisra_inference/prediction"
 PROBABILITY_PREFIX = "p/"
@@ -71,9 +72,8 @@ def prediction_msg(
 def read_prediction(msg: DiagnosticArray) -> Prediction:
     status = msg.status[0]
     kv = {v.key: v.value for v in status.values}
-    stamp = msg.header.stamp
     return Prediction(
-        stamp_ns=stamp.sec * 1_000_000_000 + stamp.nanosec,
+        stamp_ns=stamp_to_ns(msg.header.stamp),
         class_index=int(kv["class_index"]),
         class_name=kv["class"],
         reason=kv["reason"],

@@ -21,8 +21,8 @@ import pandas as pd
 from aisra.artifact import sha256_file
 from aisra.errors import AisraError
 from aisra.labels import CLASS_NAMES, order_classes
-from aisra.scaler import scaler_arrays
 from aisra.scan import RANGE_MAX, InvalidValue
+from data_tools.scaler import scaler_arrays
 
 TABLE_NAMES = ("dataset.parquet", "dataset.csv")
 SCALER_JSON = "scaler.json"

@@ -22,8 +22,8 @@ from aisra.artifact import MODEL_JSON, MODEL_ONNX, ModelMeta, sha256_file
 from aisra.atomic import atomic_path, write_json
 from aisra.errors import ModelError
 from aisra.labels import DEFAULT_VELOCITIES
-from aisra.scaler import scaler_arrays
 from aisra.scan import RANGE_MAX, InvalidValue
+from data_tools.scaler import scaler_arrays
 from training.nets import ExportGraph
 
 INPUT_NAME = "ranges"

@@ -25,7 +25,7 @@ from aisra.artifact import MODEL_JSON, MODEL_ONNX
 from aisra.atomic import write_json, write_text
 from aisra.errors import AisraError
 from aisra.policy import OnnxPolicy
-from aisra.scaler import scaler_to_dict
+from data_tools.scaler import scaler_to_dict
 from training.dataset import Dataset, require_train_test
 from training.estimator import MLPClassifier
 from training.export import export_artifact, torch_probabilities

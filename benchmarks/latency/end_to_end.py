@@ -1,8 +1,8 @@
 """Part 2: scan published → matching ``cmd_vel`` received, through a real ``aisra-node`` process.
 
-The node runs in its own process (:class:`ros_nodes.harness.NodeProcess`, private
+The node runs in its own process (:class:`harness.process.NodeProcess`, private
 ``ROS_DOMAIN_ID``, discovery on localhost) with ``use_stamped:=true``, so each TwistStamped
-carries its scan's stamp; this process is the driver (:class:`ros_nodes.harness.ScanClient`).
+carries its scan's stamp; this process is the driver (:class:`harness.client.ScanClient`).
 The driver publishes at a fixed rate from one thread and spins its executor between scans;
 the latency is ``perf_counter_ns`` just before ``publish`` to the driver's cmd_vel callback.
 The driver drops its ``~/prediction`` subscription once connected, so the node publishes only
@@ -27,10 +27,10 @@ import numpy.typing as npt
 from aisra.atomic import write_text
 from aisra.errors import AisraError
 from benchmarks.latency.report import PROFILE_ROWS
-from benchmarks.latency.scans import LDS01, room_ranges
 from benchmarks.latency.sched import per_scan as sched_per_scan
 from benchmarks.latency.sched import sched_times
 from benchmarks.latency.timing import summarize
+from harness.synthetic import LDS01, room_ranges
 
 FIXED_RATES = {"5hz": 5.0, "200hz": 200.0}
 DRAIN_S = 1.0  # how long to wait for the last answers after the last scan
@@ -49,8 +49,8 @@ PROFILE_PARTS = {
     k: PROFILE_ROWS[k] for k in ("take_us", "user_code_us", "publish_us", "executor_us")
 }
 DRIVER_CALLBACKS = [
-    ("ros_nodes/harness.py", "_on_cmd"),
-    ("ros_nodes/harness.py", "_on_diagnostics"),
+    ("harness/client.py", "_on_cmd"),
+    ("harness/client.py", "_on_diagnostics"),
 ]
 
 
@@ -73,7 +73,7 @@ def ros_unavailable() -> str | None:
     try:
         import rclpy  # noqa: F401
 
-        import ros_nodes.harness  # noqa: F401
+        import harness.client  # noqa: F401
     except ImportError as e:
         return (
             f"rclpy or the ROS 2 message packages cannot be imported ({e}); source a ROS 2 "
@@ -146,7 +146,7 @@ class Driver:
     """Publishes a pool of prepared LaserScans at a fixed rate through a ScanClient."""
 
     def __init__(self, client: Any, ranges: npt.NDArray[np.float32]) -> None:
-        from ros_nodes.harness import scan_msg
+        from harness.client import scan_msg
 
         self.client = client
         self.pool = [scan_msg(r, LDS01, 0) for r in ranges]
@@ -229,7 +229,7 @@ def run_end_to_end(cfg: E2EConfig, quiet: bool = False) -> dict[str, Any]:
     why = ros_unavailable()
     if why is not None:
         return {"skipped": why}
-    from ros_nodes.harness import NodeExited
+    from harness.process import NodeExited
 
     try:
         return _run_end_to_end(cfg, quiet)
@@ -244,7 +244,8 @@ def _run_end_to_end(cfg: E2EConfig, quiet: bool) -> dict[str, Any]:
     from geometry_msgs.msg import TwistStamped
 
     from benchmarks.latency.ros_costs import executor_dispatch_cost, serialisation_costs
-    from ros_nodes.harness import NodeProcess, ScanClient, scan_msg
+    from harness.client import ScanClient, scan_msg
+    from harness.process import NodeProcess
 
     ranges = room_ranges(LDS01, 64, seed=cfg.seed)
     params = node_params(cfg)
@@ -316,7 +317,8 @@ def _run_end_to_end(cfg: E2EConfig, quiet: bool) -> dict[str, Any]:
 def run_profile(cfg: E2EConfig, ranges: npt.NDArray[np.float32]) -> dict[str, Any]:
     """Both processes under cProfile at 200 Hz; microseconds per scan in each part."""
     from benchmarks.latency.ros_costs import attribute_profile, load_profile, top_functions
-    from ros_nodes.harness import NodeProcess, ScanClient
+    from harness.client import ScanClient
+    from harness.process import NodeProcess
 
     seconds = min(cfg.duration, 5.0)
     with tempfile.TemporaryDirectory(prefix="aisra-bench-") as tmp:

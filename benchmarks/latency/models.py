@@ -45,7 +45,7 @@ def build_default_model(out_dir: Path, seed: int = DEFAULT_SEED) -> Path:
     import torch
     from sklearn.preprocessing import MinMaxScaler
 
-    from aisra.scaler import scaler_to_dict
+    from data_tools.scaler import scaler_to_dict
     from training.export import export_artifact
     from training.nets import MLP
 

@@ -19,9 +19,9 @@ from aisra.errors import AisraError
 from aisra.policy import OnnxPolicy
 from benchmarks.latency.models import dense_chain_from_onnx, torch_available, torch_forward
 from benchmarks.latency.report import PIPELINE_CASE
-from benchmarks.latency.scans import FINE720, LDS01, as_messages_ranges, room_ranges
 from benchmarks.latency.sched import thread_sched_times
 from benchmarks.latency.timing import Case, run_interleaved, summaries
+from harness.synthetic import FINE720, LDS01, as_message_ranges, room_ranges
 
 POOL = 256  # distinct scans cycled through
 PARITY_SCANS = 64
@@ -72,8 +72,8 @@ def run_per_scan(
         )
     raw360 = room_ranges(LDS01, POOL, seed=cfg.seed)
     raw720 = room_ranges(FINE720, POOL, seed=cfg.seed + 1)
-    scans360 = as_messages_ranges(raw360)
-    scans720 = as_messages_ranges(raw720)
+    scans360 = as_message_ranges(raw360)
+    scans720 = as_message_ranges(raw720)
     pre360 = [one.preprocess(r, LDS01).ranges for r in scans360]
     g360, g720 = LDS01, FINE720
 

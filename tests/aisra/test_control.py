@@ -22,7 +22,7 @@ from aisra.policy import OnnxPolicy
 from aisra.scan import ScanGeometry
 
 pytest.importorskip("torch")
-fixtures = pytest.importorskip("tests.ros_nodes.synthetic")
+fixtures = pytest.importorskip("harness.synthetic")
 
 G360 = fixtures.canonical_geometry(360)
 # A 720-beam scan starting behind the robot, and a 180° scan centred ahead.
@@ -37,11 +37,13 @@ FRONT_CLASSES = [c for c in CLASS_NAMES if math.cos(fixtures.class_bearing(c)) >
 def policy(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> OnnxPolicy:
     cache = getattr(request.config, "cache", None)
     root = Path(cache.mkdir("aisra-models")) if cache else tmp_path_factory.mktemp("models")
-    return OnnxPolicy(fixtures.cached_synthetic_model(root))
+    from harness.models import cached_synthetic_model
+
+    return OnnxPolicy(cached_synthetic_model(root))
 
 
 def scan(name: str, geometry: ScanGeometry = G360, seed: int = 1) -> np.ndarray:
-    return fixtures.synthetic_ranges(name, geometry, np.random.default_rng(seed))
+    return fixtures.class_ranges(name, geometry, np.random.default_rng(seed))
 
 
 def expected(policy: OnnxPolicy, name: str) -> tuple[float, float]:

@@ -19,10 +19,10 @@ from benchmarks.latency import cli
 from benchmarks.latency.end_to_end import E2EConfig, ros_unavailable, run_end_to_end
 from benchmarks.latency.models import dense_chain_from_onnx
 from benchmarks.latency.platform_info import platform_info
-from benchmarks.latency.scans import FINE720, LDS01, as_messages_ranges, room_ranges
 from benchmarks.latency.sched import per_scan as sched_per_scan
 from benchmarks.latency.sched import sched_times, thread_sched_times
 from benchmarks.latency.timing import SUMMARY_KEYS, summarize
+from harness.synthetic import FINE720, LDS01, as_message_ranges, room_ranges
 
 SCANS = 300
 PER_SCAN_CASES = {
@@ -183,7 +183,7 @@ def test_room_scans_look_like_a_lidar():
         assert 0.01 < missing.mean() < 0.5  # dropouts and out-of-range beams
         valid = r[~missing]
         assert valid.min() >= geometry.range_min and valid.max() <= geometry.range_max
-    msgs = as_messages_ranges(room_ranges(LDS01, 2))
+    msgs = as_message_ranges(room_ranges(LDS01, 2))
     assert msgs[0].typecode == "f" and len(msgs[0]) == 360
 
 

@@ -26,7 +26,7 @@ def synthetic_model(
     synthetic scans whose class is the bearing of one obstacle (see ``tests.ros_nodes.synthetic``),
     exported with ``training.export.export_artifact``. Cached across test modules and runs."""
     pytest.importorskip("torch")
-    from tests.ros_nodes.synthetic import cached_synthetic_model
+    from harness.models import cached_synthetic_model
 
     cache = getattr(request.config, "cache", None)
     root = Path(cache.mkdir("aisra-models")) if cache else tmp_path_factory.mktemp("models")

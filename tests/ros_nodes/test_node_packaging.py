@@ -54,8 +54,10 @@ def test_setup_py_builds_the_node_and_core(tmp_path: Path) -> None:
     )
     assert out.returncode == 0, out.stderr
     lib = tmp_path / "lib"
-    for module in ("ros_nodes/aisra_node.py", "ros_nodes/harness.py", "aisra/control.py"):
+    for module in ("ros_nodes/aisra_node.py", "ros_nodes/interface.py", "aisra/control.py"):
         assert (lib / module).is_file(), module
+    for absent in ("harness", "sim", "training", "data_tools", "ros_nodes/harness.py"):
+        assert not (lib / absent).exists(), f"{absent} must not ship to the robot"
     for data in (
         "resource/aisra_ros",
         "package.xml",

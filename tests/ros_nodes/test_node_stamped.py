@@ -15,8 +15,9 @@ from aisra.policy import OnnxPolicy
 pytest.importorskip("rclpy")
 pytestmark = pytest.mark.ros
 
-from ros_nodes.harness import NodeProcess, ScanClient  # noqa: E402
-from tests.ros_nodes.synthetic import canonical_geometry, synthetic_ranges  # noqa: E402
+from harness.client import ScanClient  # noqa: E402
+from harness.process import NodeProcess  # noqa: E402
+from harness.synthetic import canonical_geometry, class_ranges  # noqa: E402
 
 G360 = canonical_geometry(360)
 TIMEOUT = 10.0
@@ -72,7 +73,7 @@ def test_remapped_topics_and_file_parameters(node: NodeProcess, client: ScanClie
 def test_stamped_commands_carry_the_scan_stamp(
     client: ScanClient, synthetic_policy: OnnxPolicy, name: str
 ) -> None:
-    ranges = synthetic_ranges(name, G360, np.random.default_rng(3))
+    ranges = class_ranges(name, G360, np.random.default_rng(3))
     reply = client.request(ranges, G360, timeout=TIMEOUT)
     assert reply.command.stamp_ns == reply.stamp_ns
     lin, ang = LEFT_OVERRIDE if name == "left" else synthetic_policy.meta.velocities[name]
@@ -82,7 +83,7 @@ def test_stamped_commands_carry_the_scan_stamp(
 
 def test_an_old_stamp_is_echoed(client: ScanClient) -> None:
     stamp = 1_234_567_890_123_456_789
-    ranges = synthetic_ranges("right", G360, np.random.default_rng(4))
+    ranges = class_ranges("right", G360, np.random.default_rng(4))
     reply = client.request(ranges, G360, stamp_ns=stamp, timeout=TIMEOUT)
     assert reply.command.stamp_ns == stamp
     assert reply.latency_ns > 0

@@ -16,7 +16,7 @@ pytest.importorskip("rclpy")
 pytestmark = pytest.mark.ros
 
 from aisra.artifact import MODEL_JSON, MODEL_ONNX, sha256_file  # noqa: E402
-from ros_nodes.harness import NodeProcess, ros_environment  # noqa: E402
+from harness.process import NodeProcess, ros_environment  # noqa: E402
 
 
 def edit_json(d: Path, **changes: object) -> None:
@@ -108,8 +108,8 @@ def test_starting_the_node_imports_no_desktop_libraries(
 
 
 def test_shutdown_publishes_a_zero_velocity(synthetic_model: Path, tmp_path: Path) -> None:
-    from ros_nodes.harness import ScanClient
-    from tests.ros_nodes.synthetic import canonical_geometry, synthetic_ranges
+    from harness.client import ScanClient
+    from harness.synthetic import canonical_geometry, class_ranges
 
     g = canonical_geometry()
     # A long watchdog timeout: the zero must be the shutdown's, not the watchdog's.
@@ -117,7 +117,7 @@ def test_shutdown_publishes_a_zero_velocity(synthetic_model: Path, tmp_path: Pat
     node = NodeProcess(params=params, log_dir=tmp_path)
     with node, ScanClient() as client:
         client.wait_connected()
-        moving = client.request(synthetic_ranges("forward", g), g, timeout=10)
+        moving = client.request(class_ranges("forward", g), g, timeout=10)
         assert moving.command.linear > 0
         assert node.stop() == 0
         last = client.wait_for(

@@ -17,8 +17,9 @@ from aisra.scan import ScanGeometry
 pytest.importorskip("rclpy")
 pytestmark = pytest.mark.ros
 
-from ros_nodes.harness import Command, NodeProcess, ScanClient  # noqa: E402
-from tests.ros_nodes.synthetic import canonical_geometry, class_bearing, synthetic_ranges  # noqa: E402
+from harness.client import CmdVel, ScanClient  # noqa: E402
+from harness.process import NodeProcess  # noqa: E402
+from harness.synthetic import canonical_geometry, class_bearing, class_ranges  # noqa: E402
 
 G360 = canonical_geometry(360)
 G720 = ScanGeometry(-math.pi, 2 * math.pi / 720, 720, 0.12, 3.5)
@@ -47,7 +48,7 @@ def client(node: NodeProcess) -> Iterator[ScanClient]:
 
 
 def scan(name: str, geometry: ScanGeometry = G360, seed: int = 2) -> np.ndarray:
-    return synthetic_ranges(name, geometry, np.random.default_rng(seed))
+    return class_ranges(name, geometry, np.random.default_rng(seed))
 
 
 def velocity(policy: OnnxPolicy, name: str) -> tuple[float, float]:
@@ -55,7 +56,7 @@ def velocity(policy: OnnxPolicy, name: str) -> tuple[float, float]:
     return lin, ang
 
 
-def commands_after(client: ScanClient, t_ns: int) -> list[Command]:
+def commands_after(client: ScanClient, t_ns: int) -> list[CmdVel]:
     return [c for c in client.commands if c.received_ns > t_ns]
 
 

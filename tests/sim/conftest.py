@@ -11,9 +11,9 @@ import pytest
 def sim_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Record 2 simulated minutes in the room and the house, extract, train briefly, export."""
     pytest.importorskip("torch")
-    from aisra.sim.record import record
-    from aisra.sim.world import get_world
     from data_tools.cli import main as extract
+    from sim.record import record
+    from sim.world import get_world
     from training.cli import main as train
 
     root = tmp_path_factory.mktemp("sim_model")

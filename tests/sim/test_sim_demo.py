@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from aisra.demo import main
+from sim.demo import main
 
 
 def test_demo_runs_the_whole_pipeline_on_an_unseen_world(tmp_path, capsys) -> None:

@@ -9,10 +9,10 @@ import pytest
 
 from aisra.control import ControlConfig, Controller
 from aisra.policy import OnnxPolicy
-from aisra.sim.cli import main
-from aisra.sim.drive import PolicyDriver, reference_drivers, run_drivers, score_table
-from aisra.sim.engine import Simulator
-from aisra.sim.world import get_world
+from sim.cli import main
+from sim.drive import PolicyDriver, reference_drivers, run_drivers, score_table
+from sim.engine import Simulator
+from sim.world import get_world
 
 
 def test_policy_driver_commands_what_the_controller_decides(sim_model) -> None:
@@ -143,9 +143,9 @@ def test_the_robot_side_core_does_not_import_the_simulator() -> None:
 
     code = (
         "import sys, aisra, aisra.control, aisra.policy, aisra.scan, aisra.labels\n"
-        "bad = [m for m in sys.modules if m.startswith(('aisra.sim', 'matplotlib', 'rosbags'))]\n"
+        "bad = [m for m in sys.modules if m.startswith(('sim', 'matplotlib', 'rosbags'))]\n"
         "assert not bad, bad\n"
-        "import aisra.sim.cli\n"  # the CLI itself loads the heavy parts only when used
+        "import sim.cli\n"  # the CLI itself loads the heavy parts only when used
         "bad = [m for m in sys.modules if m.startswith(('matplotlib', 'rosbags', 'scipy'))]\n"
         "assert not bad, bad\n"
     )

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from aisra.labels import CLASS_INDEX, DEFAULT_VELOCITIES, classify_joy, classify_motion
-from aisra.sim.driver import BaselineDriver, ScriptedDriver, command
-from aisra.sim.engine import Simulator
-from aisra.sim.laser import LaserConfig
-from aisra.sim.world import get_world
+from sim.driver import BaselineDriver, ScriptedDriver, command
+from sim.engine import Simulator
+from sim.laser import LaserConfig
+from sim.world import get_world
 
 
 @pytest.mark.parametrize("name", sorted(DEFAULT_VELOCITIES))

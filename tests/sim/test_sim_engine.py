@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from aisra.sim.driver import Command
-from aisra.sim.engine import COLLISION, STUCK, SimConfig, Simulator
-from aisra.sim.robot import Pose, RobotConfig, clip_command, integrate
-from aisra.sim.world import World
+from sim.driver import Command
+from sim.engine import COLLISION, STUCK, SimConfig, Simulator
+from sim.robot import Pose, RobotConfig, clip_command, integrate
+from sim.world import World
 
 
 class Constant:
@@ -79,8 +79,8 @@ def test_turning_on_the_spot_is_stuck_and_counted() -> None:
 
 
 def test_same_seed_same_run() -> None:
-    from aisra.sim.driver import ScriptedDriver
-    from aisra.sim.world import get_world
+    from sim.driver import ScriptedDriver
+    from sim.world import get_world
 
     w = get_world("room")
     a = Simulator(w, seed=9).run(ScriptedDriver(seed=9), 30.0)

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from aisra.scan import preprocess_scan
-from aisra.sim.laser import Laser, LaserConfig
-from aisra.sim.world import World
+from sim.laser import Laser, LaserConfig
+from sim.world import World
 
 RES = 0.05
 # A 4 m × 4 m square room: 80 × 80 cells with a one-cell wall, so the free inside spans

@@ -8,8 +8,8 @@ import pytest
 from rosbags.highlevel import AnyReader
 
 from aisra.labels import classify_joy
-from aisra.sim.record import START_NS, record
-from aisra.sim.world import get_world
+from sim.record import START_NS, record
+from sim.world import get_world
 
 NAMES = {"rosbag1": "demo.bag", "sqlite3": "demo_sqlite3", "mcap": "demo_mcap"}
 
@@ -92,7 +92,7 @@ def test_dagger_recording_labels_the_teacher_and_logs_what_drove(tmp_path, sim_m
     from aisra.labels import CLASS_NAMES
     from aisra.policy import OnnxPolicy
     from aisra.scan import ScanGeometry
-    from aisra.sim.drive import PolicyDriver
+    from sim.drive import PolicyDriver
 
     bag = tmp_path / "dagger.bag"
     episode, recorder = record(

@@ -7,14 +7,14 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from aisra.sim.drive import PolicyDriver, run_drivers
-from aisra.sim.world import get_world
+from sim.drive import PolicyDriver, run_drivers
+from sim.world import get_world
 
 pytestmark = pytest.mark.ros
 
 
 def test_ros_closed_loop_matches_the_in_process_controller(sim_model) -> None:
-    from aisra.sim.ros_driver import RosNodeDriver
+    from sim.ros_driver import RosNodeDriver
 
     world = get_world("corridor")
     with RosNodeDriver(sim_model) as ros:
@@ -29,7 +29,7 @@ def test_ros_closed_loop_matches_the_in_process_controller(sim_model) -> None:
 def test_cli_drive_ros(tmp_path, sim_model) -> None:
     import json
 
-    from aisra.sim.cli import main
+    from sim.cli import main
 
     out = tmp_path / "d"
     argv = ["drive", "--ros", "--model", str(sim_model), "--world", "room", "--minutes", "0.1"]

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from aisra.errors import AisraError
-from aisra.sim.world import BUILTIN_WORLDS, World, get_world, load_map_yaml, save_map_yaml
+from sim.world import BUILTIN_WORLDS, World, get_world, load_map_yaml, save_map_yaml
 
 
 def box_world() -> World:

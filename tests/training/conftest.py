@@ -12,8 +12,8 @@ import pandas as pd
 import pytest
 from sklearn.preprocessing import MinMaxScaler
 
-from aisra.scaler import scaler_to_dict
-from training.synthetic import synthetic_scans
+from data_tools.scaler import scaler_to_dict
+from harness.synthetic import labeled_scans
 
 MakeDataset = Callable[..., Path]
 
@@ -30,7 +30,7 @@ def write_dataset(
 ) -> Path:
     """Write ``dataset.{csv,parquet}``, ``scaler.json``, ``report.json`` to ``folder``."""
     folder.mkdir(parents=True, exist_ok=True)
-    x, labels = synthetic_scans(n, beams, classes, seed)
+    x, labels = labeled_scans(n, beams, classes, seed)
     rng = np.random.default_rng(seed + 1)
     split = np.where(rng.random(n) < test_fraction, "test", "train")
     for c in classes:  # each class in both splits
@@ -90,4 +90,4 @@ def tiny_args() -> list[str]:
 @pytest.fixture
 def synthetic() -> Callable[..., tuple[np.ndarray, np.ndarray]]:
     """``synthetic(n, beams, classes, seed)``: learnable (ranges, labels) rows."""
-    return synthetic_scans
+    return labeled_scans

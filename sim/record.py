@@ -19,10 +19,10 @@ import numpy.typing as npt
 from aisra.errors import AisraError
 from aisra.labels import CLASS_INDEX
 from aisra.scan import ScanGeometry
-from aisra.sim.driver import Command, ScriptedDriver
-from aisra.sim.engine import Driver, Episode, Progress, SimConfig, Simulator
-from aisra.sim.robot import Pose
-from aisra.sim.world import World
+from sim.driver import Command, ScriptedDriver
+from sim.engine import Driver, Episode, Progress, SimConfig, Simulator
+from sim.robot import Pose
+from sim.world import World
 
 START_NS = 1_767_225_600 * 1_000_000_000  # 2026-01-01T00:00:00Z, the recording's clock origin
 SCAN_TOPIC = "/scan"

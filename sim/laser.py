@@ -17,7 +17,7 @@ import numpy as np
 import numpy.typing as npt
 
 from aisra.scan import ScanGeometry
-from aisra.sim.world import World
+from sim.world import World
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -18,10 +18,10 @@ import numpy as np
 import numpy.typing as npt
 
 from aisra.scan import ScanGeometry
-from aisra.sim.driver import Command
-from aisra.sim.laser import Laser, LaserConfig
-from aisra.sim.robot import Pose, RobotConfig, clip_command, integrate
-from aisra.sim.world import World
+from sim.driver import Command
+from sim.laser import Laser, LaserConfig
+from sim.robot import Pose, RobotConfig, clip_command, integrate
+from sim.world import World
 
 INTERVENTION_SECONDS = 6.0  # the autonomy metric's charge per intervention
 COLLISION = "collision"

@@ -8,8 +8,8 @@ from pathlib import Path
 from typing import Any
 
 from aisra.atomic import atomic_path
-from aisra.sim.engine import COLLISION, STUCK, Episode
-from aisra.sim.world import World
+from sim.engine import COLLISION, STUCK, Episode
+from sim.world import World
 
 EVENT_STYLES: dict[str, dict[str, Any]] = {
     COLLISION: {"marker": "x", "color": "red", "ms": 7, "mew": 2},

@@ -17,7 +17,7 @@ import numpy.typing as npt
 
 from aisra.errors import AisraError
 from aisra.scan import ScanGeometry
-from aisra.sim.driver import Command
+from sim.driver import Command
 
 if TYPE_CHECKING:
     from aisra.control import ControlConfig
@@ -61,7 +61,8 @@ class RosNodeDriver:
         timeout: float = 10.0,
     ) -> None:
         try:
-            from ros_nodes.harness import NodeProcess, ScanClient
+            from harness.client import ScanClient
+            from harness.process import NodeProcess
         except ImportError as e:
             raise AisraError(f"--ros needs ROS 2 (rclpy) in this Python: {e}") from None
         self.timeout = timeout

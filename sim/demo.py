@@ -1,6 +1,6 @@
 """The whole job on a fresh machine: demonstrations → dataset → model → closed-loop score.
 
-    python -m aisra.demo --out demo_out        (what ``make demo`` runs)
+    python -m sim.demo --out demo_out        (what ``make demo`` runs)
 
 1. ``aisra-sim record``: the scripted driver drives the built-in ``room`` and ``house`` worlds and
    three random ``clutter`` worlds; real ROS bags record ``/scan``, ``/joy``, ``/cmd_vel``,
@@ -40,7 +40,7 @@ DEFAULT_TEST_WORLD = "corridor"
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        prog="python -m aisra.demo", description="record, extract, train, drive: the whole job"
+        prog="python -m sim.demo", description="record, extract, train, drive: the whole job"
     )
     p.add_argument("--out", type=Path, default=Path("demo_out"), help="output directory")
     p.add_argument("--train-worlds", default=",".join(DEFAULT_TRAIN_WORLDS))
@@ -86,8 +86,8 @@ def _run(stage: str, main: Callable[[list[str]], int], argv: list[str], timings:
 
 
 def run_demo(args: argparse.Namespace) -> int:
-    from aisra.sim.cli import main as sim
     from data_tools.cli import main as extract
+    from sim.cli import main as sim
     from training.cli import main as train
 
     out: Path = args.out

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from aisra.cli import run_cli
 from aisra.errors import AisraError
-from aisra.sim.world import BUILTIN_WORLDS
+from sim.world import BUILTIN_WORLDS
 
 
 def _positive(kind: type[float] | type[int]):  # type: ignore[no-untyped-def]
@@ -100,13 +100,13 @@ def _progress(args: argparse.Namespace, total: float, desc: str):  # type: ignor
 
 
 def cmd_record(args: argparse.Namespace) -> int:
-    from aisra.sim.record import label_counts, record
-    from aisra.sim.world import get_world
+    from sim.record import label_counts, record
+    from sim.world import get_world
 
     world = get_world(args.world)
     learner = None
     if args.policy:
-        from aisra.sim.drive import PolicyDriver
+        from sim.drive import PolicyDriver
 
         learner = PolicyDriver(args.policy)
     if Path(args.output).exists():
@@ -155,16 +155,16 @@ def _control_config(args: argparse.Namespace):  # type: ignore[no-untyped-def]
 
 def cmd_drive(args: argparse.Namespace) -> int:
     from aisra.atomic import write_json
-    from aisra.sim.drive import (
+    from sim.drive import (
         PolicyDriver,
         drive_report,
         reference_drivers,
         run_drivers,
         score_table,
     )
-    from aisra.sim.engine import Driver, SimConfig
-    from aisra.sim.plot import plot_episodes
-    from aisra.sim.world import get_world
+    from sim.engine import Driver, SimConfig
+    from sim.plot import plot_episodes
+    from sim.world import get_world
 
     if args.stuck_seconds < 0:
         raise AisraError("--stuck-seconds must be 0 (off) or positive")
@@ -176,7 +176,7 @@ def cmd_drive(args: argparse.Namespace) -> int:
     ros_session = None
     if args.model:
         if args.ros:
-            from aisra.sim.ros_driver import RosNodeDriver
+            from sim.ros_driver import RosNodeDriver
 
             ros_session = RosNodeDriver(args.model, _control_config(args))
             drivers.append(ros_session)
@@ -215,7 +215,7 @@ def cmd_drive(args: argparse.Namespace) -> int:
 
 
 def cmd_map(args: argparse.Namespace) -> int:
-    from aisra.sim.world import get_world, save_map_yaml
+    from sim.world import get_world, save_map_yaml
 
     world = get_world(args.world)
     path = save_map_yaml(world, args.output)
@@ -224,9 +224,9 @@ def cmd_map(args: argparse.Namespace) -> int:
 
 
 def cmd_speed(args: argparse.Namespace) -> int:
-    from aisra.sim.driver import ScriptedDriver
-    from aisra.sim.engine import Simulator
-    from aisra.sim.world import get_world
+    from sim.driver import ScriptedDriver
+    from sim.engine import Simulator
+    from sim.world import get_world
 
     world = get_world(args.world)
     sim = Simulator(world, seed=args.seed)

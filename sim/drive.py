@@ -12,9 +12,9 @@ import numpy as np
 import numpy.typing as npt
 
 from aisra.scan import ScanGeometry
-from aisra.sim.driver import BaselineDriver, Command, ScriptedDriver
-from aisra.sim.engine import Driver, Episode, Progress, SimConfig, Simulator
-from aisra.sim.world import World
+from sim.driver import BaselineDriver, Command, ScriptedDriver
+from sim.engine import Driver, Episode, Progress, SimConfig, Simulator
+from sim.world import World
 
 if TYPE_CHECKING:
     from aisra.control import ControlConfig

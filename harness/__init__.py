@@ -1,0 +1,12 @@
+"""Plumbing to run and exercise the node off the robot: tests, the simulator, the benchmarks.
+
+Not installed on the robot (the colcon package holds only ``ros_nodes`` and ``aisra``).
+
+- ``process``: start ``aisra-node`` in its own process in a private ROS environment (no rclpy).
+- ``client``: a small rclpy node that publishes scans and collects the node's answers (rclpy).
+- ``synthetic``: synthetic laser scans, the one generator of tests and benchmarks (numpy).
+- ``models``: the node's test model, fitted with aisra-train's pipeline (torch, via training).
+
+May import: ``aisra``, ``ros_nodes`` (its names, parameters and message formats), ``data_tools``
+and ``training`` (``models`` only), numpy, and rclpy with the message packages (``client`` only).
+"""
