@@ -16,9 +16,9 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from aisra.errors import ModelError
+from aisra.errors import ModelError, ScanError
 from aisra.labels import CLASS_NAMES
-from aisra.scan import RANGE_MAX, InvalidValue
+from aisra.scan import InvalidValue, check_invalid_value
 
 SCHEMA_VERSION = 1
 MODEL_ONNX = "model.onnx"
@@ -78,9 +78,10 @@ class ModelMeta:
             raise ModelError(f"classes {self.classes!r} repeat a name", path)
         if not isinstance(self.beams, int) or self.beams <= 0:
             raise ModelError(f"beams must be a positive integer, got {self.beams!r}", path)
-        iv = self.invalid_value
-        if iv != RANGE_MAX and not (isinstance(iv, int | float) and math.isfinite(iv)):
-            raise ModelError(f"invalid_value must be a number or 'range_max', got {iv!r}", path)
+        try:
+            check_invalid_value(self.invalid_value)
+        except ScanError as e:
+            raise ModelError(e.message, path) from None
         for name in self.classes:
             v = self.velocities.get(name)
             if (

@@ -16,9 +16,9 @@ Per scan (:meth:`Controller.step`):
    (ties go to the most recent of the tied classes); ``smoothing=1`` is the plain argmax.
 4. The class's velocity: ``model.json``'s, replaced by ``ControlConfig.velocities`` per class,
    times ``linear_scale`` / ``angular_scale``, clamped to ``±max_linear`` / ``±max_angular``.
-5. The stop zone: if any *valid raw* return within ``stop_half_angle`` of straight ahead is
-   nearer than ``stop_distance``, forward motion is suppressed (linear ≤ 0), reason
-   :data:`STOP_ZONE`. Backing away and turning stay allowed.
+5. The stop zone: if any *valid raw* return (:func:`aisra.scan.valid_returns`) within
+   ``stop_half_angle`` of straight ahead is nearer than ``stop_distance``, forward motion is
+   suppressed (linear ≤ 0), reason :data:`STOP_ZONE`. Backing away and turning stay allowed.
 
 Angles are radians (REP 103): ``stop_half_angle`` defaults to ``math.radians(30)``.
 """
@@ -35,7 +35,7 @@ import numpy.typing as npt
 
 from aisra.errors import AisraError, ScanError
 from aisra.labels import BURGER_MAX_ANGULAR, BURGER_MAX_LINEAR, CLASS_NAMES
-from aisra.scan import TWO_PI, ScanGeometry
+from aisra.scan import TWO_PI, ScanGeometry, valid_returns
 
 if TYPE_CHECKING:
     from aisra.policy import OnnxPolicy
@@ -248,11 +248,7 @@ class Controller:
         if not len(front.beams):
             return math.inf
         sector = ranges[front.beams]
-        ok = sector >= geometry.range_min  # NaN compares False
-        ok &= sector <= geometry.range_max
-        if geometry.range_min <= 0.0:
-            ok &= sector > 0.0
-        return float(np.where(ok, sector, np.inf).min())
+        return float(np.where(valid_returns(sector, geometry), sector, np.inf).min())
 
     def _front_mask(self, geometry: ScanGeometry) -> _FrontBeams:
         angles = geometry.angle_min + np.arange(geometry.count) * geometry.angle_increment
@@ -262,6 +258,26 @@ class Controller:
             self._masks.clear()
         self._masks[geometry] = front
         return front
+
+    # -- run-time reconfiguration -----------------------------------------------------------
+
+    def reconfigure(self, config: ControlConfig) -> None:
+        """Use ``config`` from the next scan (the node's run-time parameters).
+
+        Revalidates it, rebuilds the velocity table and the stop-sector masks, and starts a new
+        vote window when ``smoothing`` changes; the held command and the counters stay. Raises
+        :class:`AisraError` (and changes nothing) when ``config`` cannot be used.
+        """
+        config.validate()
+        table = velocity_table(self.classes, self.policy.meta.velocities, config)
+        if config.smoothing != self.config.smoothing:
+            self._window = np.zeros(config.smoothing, dtype=np.int64)
+            self._filled = 0
+            self._next = 0
+        if config.stop_half_angle != self.config.stop_half_angle:
+            self._masks = {}
+        self.config = config
+        self.table = table
 
     # -- the watchdog and the enable switch -------------------------------------------------
 

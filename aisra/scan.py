@@ -8,7 +8,8 @@ Conventions (REP 103):
   ``i * 360 / beams`` degrees, 0 straight ahead, angles growing counter-clockwise (to the left).
 - A sensor beam ``j`` points at ``angle_min + j * angle_increment`` radians in the same frame.
 
-Invalid returns (NaN, ±inf, 0.0, below ``range_min`` or above ``range_max``) are replaced by one
+Invalid returns (NaN, ±inf, 0.0, below ``range_min`` or above ``range_max``; the one definition is
+:func:`valid_returns`, which the controller's stop zone uses too) are replaced by one
 value, by default the scan's ``range_max`` ("nothing seen up to the sensor's limit"). When the
 sensor is finer than the grid, each canonical beam takes the nearest valid return among the sensor
 beams that fall in its angular bin (the conservative choice for obstacle avoidance); when it is
@@ -89,6 +90,21 @@ class Preprocessed(NamedTuple):
     invalid: npt.NDArray[np.int64]
 
 
+def valid_returns(ranges: npt.NDArray[np.float32], geometry: ScanGeometry) -> npt.NDArray[np.bool_]:
+    """The one definition of a valid return: a boolean mask shaped like ``ranges``.
+
+    Invalid are NaN, ±inf, anything below ``range_min`` or above ``range_max``, and 0.0 (a
+    missing return, even where ``range_min`` is 0 or less). The resampler and the controller's
+    stop zone both call it. It costs what the comparisons cost: the mask is built in place, no
+    copy of ``ranges`` is made.
+    """
+    valid = ranges >= geometry.range_min  # NaN compares False
+    valid &= ranges <= geometry.range_max
+    if geometry.range_min <= 0.0:
+        valid &= ranges > 0.0
+    return valid
+
+
 class _Resampler:
     """The gather index from one sensor geometry onto one canonical grid, computed once."""
 
@@ -123,10 +139,7 @@ class _Resampler:
     def __call__(self, r: npt.NDArray[np.float32], invalid_value: float) -> Preprocessed:
         """Resample float32 ranges of shape ``(count,)`` or ``(n, count)``."""
         g = self.geometry
-        valid = r >= g.range_min  # NaN compares False
-        valid &= r <= g.range_max
-        if g.range_min <= 0.0:
-            valid &= r > 0.0  # 0.0 is a missing return even where range_min says 0
+        valid = valid_returns(r, g)
         work = np.empty((*r.shape[:-1], g.count + 1), dtype=np.float32)
         body = work[..., :-1]
         np.copyto(body, r)
@@ -147,16 +160,23 @@ def _resampler(geometry: ScanGeometry, beams: int) -> _Resampler:
     return _Resampler(geometry, beams)
 
 
+def check_invalid_value(value: object) -> InvalidValue:
+    """The one check of an ``invalid_value``: ``"range_max"`` or a finite number (not a bool).
+
+    Returns ``"range_max"`` or the number as a float; raises :class:`ScanError` otherwise. The
+    extractor's options, its command line, the dataset reader and ``model.json`` all call it.
+    """
+    if value == RANGE_MAX:
+        return RANGE_MAX
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ScanError(f"invalid_value must be a finite number or {RANGE_MAX!r}, got {value!r}")
+    return float(value)
+
+
 def resolve_invalid_value(invalid_value: InvalidValue, geometry: ScanGeometry) -> float:
-    """The number that replaces invalid returns: ``"range_max"`` or a finite float."""
-    if invalid_value == RANGE_MAX:
-        return float(geometry.range_max)
-    if isinstance(invalid_value, str):
-        raise ScanError(f"invalid_value must be a number or {RANGE_MAX!r}, got {invalid_value!r}")
-    value = float(invalid_value)
-    if not math.isfinite(value):
-        raise ScanError(f"invalid_value must be finite, got {invalid_value!r}")
-    return value
+    """The number that replaces invalid returns: the scan's ``range_max`` or the given number."""
+    value = check_invalid_value(invalid_value)
+    return float(geometry.range_max) if value == RANGE_MAX else float(value)
 
 
 def preprocess_scan(

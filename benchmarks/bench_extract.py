@@ -4,12 +4,15 @@ Writes a synthetic bag (default 365,000 LDS-01 scans of 360 beams at 5 Hz plus j
 10 Hz, about 20 hours of driving), then measures in one run, each in a fresh process:
 
 - the floor: ``rosbags`` opening the bag and deserialising every scan and joystick message;
-- ``aisra-extract bag`` to CSV and to Parquet;
+- ``aisra-extract bag`` to CSV and to Parquet (``--match nearest``, the default), and to CSV
+  with ``--match hold`` (the latest joystick message before each scan, at most 1 s old);
+- the matching step alone, both rules on the same stamps, in this process (best of 5);
 
 and prints wall times, ratios to the floor and peak memory (max RSS of each process).
 
     python benchmarks/bench_extract.py                 # full size
     python benchmarks/bench_extract.py --scans 20000   # a quick look
+    python benchmarks/bench_extract.py --steps match   # only the matching step (fast)
 """
 
 from __future__ import annotations
@@ -71,6 +74,32 @@ def write_bag(path: Path, fmt: str, scans: int, seed: int = 0) -> None:
                 )
 
 
+def time_matching(scans: int, repeat: int = 5) -> dict[str, dict[str, float]]:
+    """Seconds of ``data_tools.match.match`` for each rule on this benchmark's stamps (best of N).
+
+    The same stamps as :func:`write_bag` writes: a scan every 200 ms, two joystick messages
+    40 and 140 ms after it; classes as the five axis patterns give them.
+    """
+    import pandas as pd
+
+    from data_tools.match import MatchRule, match
+
+    t0 = 1_700_000_000_000_000_000
+    scan_ns = t0 + np.arange(scans, dtype=np.int64) * 200_000_000
+    joy_ns = np.repeat(scan_ns, 2) + np.tile([40_000_000, 140_000_000], scans)
+    classes = np.repeat((np.arange(scans) // 50) % 5, 2)
+    labels = pd.DataFrame({"stamp_ns": joy_ns, "class_index": classes})
+    out: dict[str, dict[str, float]] = {}
+    for rule in (MatchRule("nearest", tolerance_s=0.1), MatchRule("hold", max_age_s=1.0)):
+        best = math.inf
+        for _ in range(repeat):
+            start = time.perf_counter()
+            cls = match(scan_ns, labels, rule)
+            best = min(best, time.perf_counter() - start)
+        out[rule.kind] = {"seconds": round(best, 4), "labelled": int((cls >= 0).sum())}
+    return out
+
+
 def timed(cmd: list[str]) -> tuple[float, float]:
     """(wall seconds, peak RSS in MB) of a child process."""
     start = time.perf_counter()
@@ -88,7 +117,24 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--format", choices=BAG_FORMATS, default="rosbag1")
     p.add_argument("--workdir", type=Path, default=None, help="keep the bag here")
     p.add_argument("--json", type=Path, default=None, help="also write the figures here")
+    p.add_argument(
+        "--steps",
+        choices=("all", "match"),
+        default="all",
+        help="all: every step (default); match: only the matching step, no bag written",
+    )
     args = p.parse_args(argv)
+
+    matching = time_matching(args.scans)
+    near, hold = matching["nearest"]["seconds"], matching["hold"]["seconds"]
+    print(
+        f"matching alone, {args.scans} scans × {2 * args.scans} joystick stamps (best of 5): "
+        f"nearest {near:.3f} s, hold {hold:.3f} s ({100 * (hold / near - 1):+.0f} %)"
+    )
+    if args.steps == "match":
+        if args.json:
+            args.json.write_text(json.dumps({"scans": args.scans, "matching": matching}, indent=2))
+        return 0
 
     work = args.workdir or Path(tempfile.mkdtemp(prefix="aisra-bench-extract-"))
     work.mkdir(parents=True, exist_ok=True)
@@ -113,6 +159,13 @@ def main(argv: list[str] | None = None) -> int:
         "floor (rosbags read + deserialise)": [py, "-c", FLOOR_CODE, str(bag)],
         "aisra-extract bag → CSV": [*extract, "-o", str(work / "csv")],
         "aisra-extract bag → Parquet": [*extract, "-o", str(work / "pq"), "--format", "parquet"],
+        "aisra-extract bag → CSV, --match hold": [
+            *extract,
+            "-o",
+            str(work / "hold"),
+            "--match",
+            "hold",
+        ],
     }
     results = {}
     for name, cmd in runs.items():
@@ -125,15 +178,18 @@ def main(argv: list[str] | None = None) -> int:
         f"{size / 1e6:.0f} MB; {platform.processor() or platform.machine()}, "
         f"{os.cpu_count()} cores"
     )
-    print(f"{'step':<38} {'wall s':>8} {'× floor':>8} {'peak MB':>9}")
+    print(f"{'step':<40} {'wall s':>8} {'× floor':>8} {'peak MB':>9}")
     for name, r in results.items():
         r["ratio_to_floor"] = round(r["seconds"] / floor, 2)
         print(
-            f"{name:<38} {r['seconds']:>8.1f} {r['ratio_to_floor']:>8.2f} {r['peak_rss_mb']:>9.0f}"
+            f"{name:<40} {r['seconds']:>8.1f} {r['ratio_to_floor']:>8.2f} {r['peak_rss_mb']:>9.0f}"
         )
     csv_size = (work / "csv" / "dataset.csv").stat().st_size
     pq_size = (work / "pq" / "dataset.parquet").stat().st_size
     print(f"dataset.csv {csv_size / 1e6:.0f} MB, dataset.parquet {pq_size / 1e6:.0f} MB")
+    csv_s = results["aisra-extract bag → CSV"]["seconds"]
+    hold_s = results["aisra-extract bag → CSV, --match hold"]["seconds"]
+    print(f"--match hold over --match nearest, CSV end to end: {100 * (hold_s / csv_s - 1):+.1f} %")
     if args.json:
         args.json.write_text(
             json.dumps(
@@ -142,6 +198,7 @@ def main(argv: list[str] | None = None) -> int:
                     "format": args.format,
                     "bag_mb": size / 1e6,
                     "results": results,
+                    "matching": matching,
                 },
                 indent=2,
             )

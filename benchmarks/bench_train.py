@@ -8,7 +8,8 @@ Reports, in one run:
    slices of a shuffled copy, fused Adam);
 2. samples/s of the same epoch through ``DataLoader(TensorDataset(...), shuffle=True)`` with the
    textbook loop, and the ratio of the two (goal: at least 1.5x);
-3. the achieved training FLOP/s (6 FLOPs per weight per sample: forward, and backward twice)
+3. the achieved training FLOP/s (2 FLOPs per weight per sample forward, 2 for the weight
+   gradients, 2 for the input gradients of every layer but the first, which the loop skips)
    against this machine's large-matmul FLOP/s with the same threads, as a roofline;
 4. on ``--grid-fraction`` of the rows, the wall time of the study's default grid through
    ``GridSearchCV`` and through successive halving (``HalvingGridSearchCV``), and whether both
@@ -43,8 +44,13 @@ CLASSES = ("forward", "left", "right")
 
 
 def training_flops_per_sample(sizes: list[int]) -> int:
-    """Multiply-adds of the weights x 2 (FLOPs) x 3 (forward, grad input, grad weights)."""
-    return 6 * sum(a * b for a, b in itertools.pairwise(sizes))
+    """Matmul FLOPs of one sample's training step in ``training.loop``: 2 per multiply-add.
+
+    Forward and weight gradients are one multiply-add per weight each; input gradients too, but
+    not for the first layer (nothing needs the gradient of the scans), so 6W - 2W_first.
+    """
+    weights = [a * b for a, b in itertools.pairwise(sizes)]
+    return 6 * sum(weights) - 2 * weights[0]
 
 
 class Clock:

@@ -2,7 +2,8 @@
 
 Reading bags (``bagread``), label sources (``labelsource``), scan collection (``scans``), splits
 (``split``), tables (``tables``), the dataset format (``dataset_format``), the extraction itself
-(``extract``) and its command line (``cli``); ``bagwrite`` writes real bags with rosbags.
+(``extract``) and its command line (``cli``), the progress bars of every tool (``progress``);
+``bagwrite`` writes real bags with rosbags.
 
 May import: ``aisra``, the standard library and the desktop libraries (rosbags, pandas, pyarrow,
 scikit-learn, tqdm).

@@ -3,23 +3,32 @@
 ROS 1 ``.bag`` files, ROS 2 bag folders (sqlite3 or mcap) and bare ``.mcap``/``.db3`` files of a
 ROS 2 bag are all opened through ``rosbags.highlevel.AnyReader``. ROS 2 bags without embedded
 type definitions fall back to the Jazzy typestore.
+
+A bag that ``AnyReader`` refuses because a crash left it without its index (ROS 1), its
+``metadata.yaml`` (ROS 2) or its summary (mcap), or because it was cut short, is read record by
+record by :mod:`data_tools.salvage` up to the first damaged record, with a warning on stderr
+(``salvage=False`` refuses it instead). A file that is not a bag is described for what it is.
 """
 
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Iterator
+import sys
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeAlias
 
 from rosbags.highlevel import AnyReader
 from rosbags.interfaces import Connection
 from rosbags.typesys import Stores, get_typestore
 
 from aisra.errors import AisraError
+from data_tools import salvage as _salvage
+from data_tools.salvage import Damage, SalvageReader
 
 _JAZZY = get_typestore(Stores.ROS2_JAZZY)
+BagReader: TypeAlias = AnyReader | SalvageReader
 
 
 @dataclass(frozen=True)
@@ -43,31 +52,113 @@ def _reader_path(path: Path) -> Path:
     return path
 
 
+def warn_stderr(path: Path, damage: Damage) -> None:
+    print(f"aisra-extract: warning: {path}: {damage.describe()}", file=sys.stderr)
+
+
+def damage_of(reader: BagReader) -> Damage | None:
+    """What was wrong with a bag read by salvage (None for a bag ``AnyReader`` read)."""
+    return reader.damage if isinstance(reader, SalvageReader) else None
+
+
+def _ros2_problem(folder: Path) -> str | None:
+    """What is wrong with a ROS 2 bag folder's metadata.yaml, or None when it looks whole."""
+    import yaml
+
+    meta = folder / "metadata.yaml"
+    if not meta.is_file():
+        return "metadata.yaml is missing (the recorder did not close the bag)"
+    try:
+        info = yaml.safe_load(meta.read_text(errors="replace"))["rosbag2_bagfile_information"]
+        for key in ("version", "storage_identifier", "duration", "starting_time"):
+            info[key]
+        for t in info["topics_with_message_count"]:
+            t["topic_metadata"]["name"], t["topic_metadata"]["type"], t["message_count"]
+        files = info["relative_file_paths"]
+        int(info["message_count"])
+    except Exception:
+        return "metadata.yaml is incomplete or unreadable"
+    if not files or not all((folder / f).is_file() for f in files):
+        return "metadata.yaml lists data files that are not there"
+    return None
+
+
+def _salvage_or_refuse(
+    path: Path, problem: str | None, salvage: bool, warn: Callable[[Path, Damage], None] | None
+) -> SalvageReader:
+    reader = _salvage.salvage_reader(path, problem)
+    damage = reader.damage
+    assert damage is not None
+    if not damage.complete and damage.messages == 0:
+        raise AisraError(damage.describe(), path)
+    if not salvage:
+        raise AisraError(
+            f"{damage.describe()}; refused because of --no-salvage (without it the "
+            f"{damage.messages} readable message(s) would be used)",
+            path,
+        )
+    if warn is not None:
+        warn(path, damage)
+    return reader
+
+
 @contextlib.contextmanager
-def open_bag(path: Path | str) -> Iterator[AnyReader]:
-    """An open ``AnyReader`` on one bag, or :class:`AisraError` naming the bag and the problem."""
+def open_bag(
+    path: Path | str,
+    *,
+    salvage: bool = True,
+    warn: Callable[[Path, Damage], None] | None = warn_stderr,
+) -> Iterator[BagReader]:
+    """An open reader on one bag, or :class:`AisraError` naming the bag and the problem.
+
+    A damaged bag gives a :class:`SalvageReader` on its readable part and a ``warn`` call;
+    with ``salvage=False`` it is refused with a message saying what is damaged.
+    """
     path = Path(path)
     if not path.exists():
         raise AisraError("no such file or directory", path)
     if path.is_dir() and not any(path.iterdir()):
         raise AisraError("empty folder, not a ROS 2 bag", path)
     if path.is_dir() and not (path / "metadata.yaml").is_file():
-        raise AisraError("not a ROS 2 bag folder (no metadata.yaml)", path)
-    if path.is_file() and path.stat().st_size == 0:
-        raise AisraError("empty file, not a bag", path)
-    if path.is_file() and path.suffix not in (".bag", ".mcap", ".db3"):
-        with path.open("rb") as f:
-            ros1 = f.read(13) == b"#ROSBAG V2.0\n"
-        if not ros1:
-            raise AisraError("not a ROS bag (a ROS 1 .bag file or a ROS 2 bag folder)", path)
-        raise AisraError("ROS 1 bag files must be named *.bag", path)
+        if not _salvage.ros2_data_files(path):
+            raise AisraError("not a ROS 2 bag folder (no metadata.yaml)", path)
+        reader: BagReader = _salvage_or_refuse(path, _ros2_problem(path), salvage, warn)
+        yield from _closing(reader)
+        return
+    if path.is_file():
+        what = _salvage.describe_non_bag(path)
+        if what is not None:
+            raise AisraError(what, path)
+        if path.suffix not in (".bag", ".mcap", ".db3"):
+            with path.open("rb") as f:
+                ros1 = f.read(13) == _salvage.ROS1_MAGIC
+            if not ros1:
+                raise AisraError("not a ROS bag (a ROS 1 .bag file or a ROS 2 bag folder)", path)
+            raise AisraError("ROS 1 bag files must be named *.bag", path)
+        if path.suffix in (".mcap", ".db3") and not (path.parent / "metadata.yaml").is_file():
+            problem: str | None = (
+                f"a bare {path.suffix} file without the metadata.yaml of its bag folder"
+            )
+            reader = _salvage_or_refuse(path, problem, salvage, warn)
+            yield from _closing(reader)
+            return
     try:
-        reader = AnyReader([_reader_path(path)], default_typestore=_JAZZY)
-        reader.open()
+        any_reader = AnyReader([_reader_path(path)], default_typestore=_JAZZY)
+        any_reader.open()
+        reader = any_reader
     except AisraError:
         raise
     except Exception as e:  # rosbags raises several types for a bag it cannot parse
-        raise AisraError(f"cannot open bag: {_first_line(e)}", path) from e
+        folder = _reader_path(path)
+        problem = _ros2_problem(folder) if folder.is_dir() else _salvage.ros1_index_problem(path)
+        try:
+            reader = _salvage_or_refuse(folder, problem, salvage, warn)
+        except AisraError as err:
+            raise err from e
+    yield from _closing(reader)
+
+
+def _closing(reader: BagReader) -> Iterator[BagReader]:
     try:
         yield reader
     finally:
@@ -75,7 +166,7 @@ def open_bag(path: Path | str) -> Iterator[AnyReader]:
             reader.close()
 
 
-def topics(reader: AnyReader) -> list[TopicSummary]:
+def topics(reader: BagReader) -> list[TopicSummary]:
     """Each topic with its type and message count (connections of one topic merged)."""
     merged: dict[str, TopicSummary] = {}
     for c in reader.connections:
@@ -84,7 +175,7 @@ def topics(reader: AnyReader) -> list[TopicSummary]:
     return sorted(merged.values(), key=lambda t: t.topic)
 
 
-def describe_topics(reader: AnyReader) -> str:
+def describe_topics(reader: BagReader) -> str:
     items = topics(reader)
     if not items:
         return "the bag has no topics"
@@ -92,7 +183,7 @@ def describe_topics(reader: AnyReader) -> str:
 
 
 def connections_for(
-    reader: AnyReader, path: Path | str, topic: str, msgtypes: tuple[str, ...], role: str
+    reader: BagReader, path: Path | str, topic: str, msgtypes: tuple[str, ...], role: str
 ) -> list[Connection]:
     """The connections of ``topic``, checked to carry one of ``msgtypes``."""
     conns = [c for c in reader.connections if c.topic == topic]
@@ -109,7 +200,7 @@ def connections_for(
 
 
 def read_messages(
-    reader: AnyReader, path: Path | str, connections: list[Connection]
+    reader: BagReader, path: Path | str, connections: list[Connection]
 ) -> Iterator[tuple[Connection, int, Any]]:
     """(connection, receive time ns, message) in bag order; corrupt data → :class:`AisraError`."""
     try:

@@ -8,10 +8,11 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from aisra.cli import run_cli
-from aisra.errors import AisraError
+from aisra.cli import add_command, run_cli
+from aisra.errors import AisraError, ScanError
 from aisra.labels import parse_classes
-from aisra.scan import DEFAULT_BEAMS, RANGE_MAX, InvalidValue
+from aisra.scan import DEFAULT_BEAMS, RANGE_MAX, InvalidValue, check_invalid_value
+from data_tools.dataset_format import TABLE_FORMATS
 from data_tools.extract import ExtractOptions, extract
 from data_tools.info import bag_info, format_info
 from data_tools.labelsource import DEFAULT_TOPICS, LABEL_KINDS, LabelOptions
@@ -19,22 +20,20 @@ from data_tools.summary import format_summary
 
 
 def _invalid_value(text: str) -> InvalidValue:
-    if text == RANGE_MAX:
-        return RANGE_MAX
+    """argparse ``type=`` for ``--invalid-value``: a finite number or ``range_max``."""
     try:
-        return float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number or {RANGE_MAX}") from None
+        return check_invalid_value(text if text == RANGE_MAX else float(text))
+    except (ScanError, ValueError):
+        raise argparse.ArgumentTypeError(f"must be a finite number or {RANGE_MAX}") from None
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="aisra-extract", description="Turn ROS bags into AISRA datasets."
     )
-    p.add_argument("--debug", action="store_true", help="show tracebacks")
     sub = p.add_subparsers(dest="command", required=True)
 
-    b = sub.add_parser("bag", help="bags → dataset.csv, scaler.json, report.json")
+    b = add_command(sub, "bag", cmd_bag, help="bags → dataset.csv, scaler.json, report.json")
     b.add_argument("bags", nargs="+", type=Path, metavar="BAG")
     b.add_argument("-o", "--output", type=Path, required=True, metavar="DIR")
     b.add_argument("--scan-topic", default="/scan")
@@ -52,6 +51,19 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--linear-threshold", type=float, default=0.02, help="m/s, Twist/Odometry")
     b.add_argument("--angular-threshold", type=float, default=0.1, help="rad/s, Twist/Odometry")
     b.add_argument("--tolerance", type=float, default=0.1, help="seconds (default 0.1)")
+    b.add_argument(
+        "--match",
+        choices=("nearest", "hold"),
+        default="nearest",
+        help="nearest: the label nearest in time within --tolerance (default); hold: the latest "
+        "label before the scan, at most --max-age old (commands held until the next one)",
+    )
+    b.add_argument(
+        "--max-age",
+        type=float,
+        default=1.0,
+        help="seconds, --match hold (default 1; inf: no limit)",
+    )
     b.add_argument("--stamp", choices=("receive", "header"), default="receive")
     b.add_argument("--classes", default=None, help="keep only these, e.g. forward,left,right")
     b.add_argument("--beams", type=int, default=DEFAULT_BEAMS)
@@ -61,22 +73,35 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--seed", type=int, default=42)
     b.add_argument("--block-seconds", type=float, default=10.0)
     b.add_argument("--per-topic", action="store_true", help="also write scans and labels tables")
-    b.add_argument("--format", choices=("csv", "parquet"), default="csv")
-    b.add_argument("--quiet", action="store_true", help="no progress bar")
+    b.add_argument("--format", choices=TABLE_FORMATS, default="csv")
+    b.add_argument(
+        "--no-salvage",
+        dest="salvage",
+        action="store_false",
+        help="refuse a damaged bag (default: read it up to the damage, with a warning)",
+    )
 
-    i = sub.add_parser("info", help="topics, counts, duration and scan geometry of a bag")
+    i = add_command(
+        sub,
+        "info",
+        cmd_info,
+        help="topics, counts, duration and scan geometry of a bag",
+        quiet=False,
+    )
     i.add_argument("bags", nargs="+", type=Path, metavar="BAG")
     i.add_argument("--scan-topic", default="/scan")
     i.add_argument("--json", action="store_true", help="print JSON")
     return p
 
 
-def _run(args: argparse.Namespace) -> int:
-    if args.command == "info":
-        for path in args.bags:
-            info = bag_info(path, args.scan_topic)
-            print(json.dumps(info, indent=2) if args.json else format_info(info))
-        return 0
+def cmd_info(args: argparse.Namespace) -> int:
+    for path in args.bags:
+        info = bag_info(path, args.scan_topic)
+        print(json.dumps(info, indent=2) if args.json else format_info(info))
+    return 0
+
+
+def cmd_bag(args: argparse.Namespace) -> int:
     options = ExtractOptions(
         scan_topic=args.scan_topic,
         labels=LabelOptions(
@@ -89,6 +114,8 @@ def _run(args: argparse.Namespace) -> int:
             angular_threshold=args.angular_threshold,
         ),
         tolerance=args.tolerance,
+        match=args.match,
+        max_age=args.max_age,
         stamp=args.stamp,
         classes=parse_classes(args.classes) if args.classes is not None else None,
         beams=args.beams,
@@ -99,6 +126,7 @@ def _run(args: argparse.Namespace) -> int:
         block_seconds=args.block_seconds,
         per_topic=args.per_topic,
         format=args.format,
+        salvage=args.salvage,
     )
     report = extract(list(args.bags), args.output, options, quiet=args.quiet)
     print(format_summary(report, args.output))
@@ -106,7 +134,7 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    return run_cli(build_parser(), _run, argv)
+    return run_cli(build_parser(), argv=argv)
 
 
 if __name__ == "__main__":

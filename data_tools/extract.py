@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import sys
 from collections import Counter
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -12,24 +11,45 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 import pandas as pd
-from tqdm import tqdm
 
-from aisra.artifact import sha256_file
-from aisra.atomic import Staging, write_json
-from aisra.errors import AisraError
+from aisra.atomic import Staging
+from aisra.errors import AisraError, ScanError
 from aisra.labels import CLASS_INDEX, CLASS_NAMES, parse_classes
-from aisra.scan import DEFAULT_BEAMS, RANGE_MAX, InvalidValue, ScanGeometry
+from aisra.scan import DEFAULT_BEAMS, RANGE_MAX, InvalidValue, ScanGeometry, check_invalid_value
 from aisra.stamps import stamp_to_ns
 from data_tools import bagread
 from data_tools.bagwrite import LASER_SCAN, TWIST
+from data_tools.dataset_format import (
+    BAG,
+    LABEL,
+    STAMP_NS,
+    TABLE_FORMATS,
+    TableFormat,
+    range_columns,
+    table_part,
+    write_dataset,
+)
 from data_tools.labelsource import LABEL_TYPES, LabelCollector, LabelOptions
+from data_tools.match import (
+    DROP_NO_LABEL,  # noqa: F401  (re-exported: the key of the nearest rule's drops)
+    DROP_REASONS,
+    MATCH_KINDS,
+    MatchKind,
+    MatchRule,
+    alternative,
+    drop_counts,
+    gaps,
+    match,
+    matching_report,
+)
+from data_tools.progress import progress_bar
+from data_tools.scaler import fit_scaler
 from data_tools.scans import ScanBlock, ScanCollector, compact_rows
 from data_tools.split import SPLIT_KINDS, SplitKind, block_ids, block_split, stratified_split
-from data_tools.tables import range_columns, write_table
+from data_tools.tables import write_table
 
 StampSource = Literal["receive", "header"]
-OutputFormat = Literal["csv", "parquet"]
-DROP_NO_LABEL = "no_label_within_tolerance"
+OutputFormat = TableFormat
 DROP_FILTERED = "class_filtered"
 DROP_UNUSABLE = "unusable_scan"
 
@@ -39,6 +59,8 @@ class ExtractOptions:
     scan_topic: str = "/scan"
     labels: LabelOptions = field(default_factory=LabelOptions)
     tolerance: float = 0.1  # seconds
+    match: MatchKind = "nearest"
+    max_age: float = 1.0  # seconds, --match hold; math.inf: no limit
     stamp: StampSource = "receive"
     classes: tuple[str, ...] | None = None
     beams: int = DEFAULT_BEAMS
@@ -49,28 +71,35 @@ class ExtractOptions:
     block_seconds: float = 10.0
     per_topic: bool = False
     format: OutputFormat = "csv"
+    salvage: bool = True  # read the readable part of a damaged bag, with a warning
 
     def check(self) -> None:
         self.labels.check()
         if not (math.isfinite(self.tolerance) and self.tolerance >= 0):
             raise AisraError(f"--tolerance must be a number of seconds ≥ 0, got {self.tolerance}")
+        if self.match not in MATCH_KINDS:
+            raise AisraError(f"--match must be one of {', '.join(MATCH_KINDS)}")
+        if not self.max_age >= 0:  # also NaN; inf is allowed
+            raise AisraError(
+                f"--max-age must be a number of seconds ≥ 0 or inf, got {self.max_age}"
+            )
         if self.stamp not in ("receive", "header"):
             raise AisraError(f"--stamp must be receive or header, got {self.stamp!r}")
         if self.classes is not None:
             parse_classes(self.classes)
         if self.beams <= 0:
             raise AisraError(f"--beams must be positive, got {self.beams}")
-        if self.invalid_value != RANGE_MAX and not (
-            isinstance(self.invalid_value, float | int) and math.isfinite(self.invalid_value)
-        ):
-            raise AisraError(f"--invalid-value must be a number or range_max: {self.invalid_value}")
+        try:
+            check_invalid_value(self.invalid_value)
+        except ScanError as e:
+            raise AisraError(f"--invalid-value: {e.message}") from None
         if self.split not in SPLIT_KINDS:
             raise AisraError(f"--split must be one of {', '.join(SPLIT_KINDS)}")
         if not 0.0 < self.test_size < 1.0:
             raise AisraError(f"--test-size must be between 0 and 1, got {self.test_size}")
         if not (math.isfinite(self.block_seconds) and self.block_seconds > 0):
             raise AisraError(f"--block-seconds must be positive, got {self.block_seconds}")
-        if self.format not in ("csv", "parquet"):
+        if self.format not in TABLE_FORMATS:
             raise AisraError(f"--format must be csv or parquet, got {self.format!r}")
 
 
@@ -84,12 +113,13 @@ class BagData:
     labels: pd.DataFrame
     messages: dict[str, int]
     duration_s: float
+    damage: dict[str, Any] | None = None  # what was damaged and recovered (bagread salvage)
 
 
 def read_bag(path: Path, name: str, options: ExtractOptions, quiet: bool) -> BagData:
     """Read the scan and label topics of one bag, streaming."""
     lo = options.labels
-    with bagread.open_bag(path) as reader:
+    with bagread.open_bag(path, salvage=options.salvage) as reader:
         if not reader.connections or reader.message_count == 0:
             raise AisraError("the bag has no messages", path)
         scan_conns = bagread.connections_for(
@@ -112,9 +142,7 @@ def read_bag(path: Path, name: str, options: ExtractOptions, quiet: bool) -> Bag
         scan_ids = {c.id for c in scan_conns}
         header = options.stamp == "header"
         total = n_scans + sum(c.msgcount for c in label_conns)
-        with tqdm(
-            total=total, desc=name, unit="msg", file=sys.stderr, disable=quiet, leave=False
-        ) as bar:
+        with progress_bar(total, name, unit="msg", quiet=quiet) as bar:
             for i, (conn, t, msg) in enumerate(
                 bagread.read_messages(reader, path, scan_conns + label_conns)
             ):
@@ -127,31 +155,19 @@ def read_bag(path: Path, name: str, options: ExtractOptions, quiet: bool) -> Bag
                     bar.update(4096)
             bar.update(total - bar.n)
         duration = reader.duration / 1e9
+        damage = bagread.damage_of(reader)
     block = scans.finish()
     messages = {options.scan_topic: len(block.stamps) + block.unusable, lo.topic_name: labels.n}
-    return BagData(path, name, block, labels.frame(), messages, duration)
+    return BagData(
+        path, name, block, labels.frame(), messages, duration, damage.as_dict() if damage else None
+    )
 
 
 def match_labels(
     scan_stamps: npt.NDArray[np.int64], labels: pd.DataFrame, tolerance_ns: int
 ) -> npt.NDArray[np.int64]:
     """Class index of the label message nearest each scan within the tolerance, else −1."""
-    if len(scan_stamps) == 0:
-        return np.zeros(0, dtype=np.int64)
-    if labels.empty:
-        return np.full(len(scan_stamps), -1, dtype=np.int64)
-    order = np.argsort(scan_stamps, kind="stable")
-    left = pd.DataFrame({"stamp_ns": scan_stamps[order]})
-    merged = pd.merge_asof(
-        left,
-        labels[["stamp_ns", "class_index"]],
-        on="stamp_ns",
-        direction="nearest",
-        tolerance=tolerance_ns,
-    )
-    out = np.empty(len(scan_stamps), dtype=np.int64)
-    out[order] = merged["class_index"].fillna(-1).to_numpy(dtype=np.int64)
-    return out
+    return match(scan_stamps, labels, MatchRule("nearest", tolerance_s=tolerance_ns / 1e9))
 
 
 def _bag_names(paths: list[Path]) -> list[str]:
@@ -188,24 +204,6 @@ def _rate(stamps: npt.NDArray[np.int64]) -> float | None:
     return round((len(stamps) - 1) / span, 3) if span > 0 else None
 
 
-def _histogram(labels: npt.NDArray[np.str_]) -> dict[str, int]:
-    counts = Counter(labels.tolist())
-    return {c: counts[c] for c in CLASS_NAMES if counts[c]}
-
-
-def fit_scaler(parts: list[npt.NDArray[np.float32]], chunk: int = 16384) -> dict[str, Any]:
-    """scikit-learn's ``MinMaxScaler`` fitted chunk by chunk (bounded memory), as a dict."""
-    from sklearn.preprocessing import MinMaxScaler
-
-    from data_tools.scaler import scaler_to_dict
-
-    scaler = MinMaxScaler()
-    for x in parts:
-        for start in range(0, len(x), chunk):
-            scaler.partial_fit(x[start : start + chunk])
-    return scaler_to_dict(scaler)
-
-
 @dataclass
 class _Kept:
     """The rows of one bag that stay in the dataset."""
@@ -218,8 +216,14 @@ class _Kept:
 
 def _match_all(
     bags: list[BagData], options: ExtractOptions, dropped: dict[str, int]
-) -> list[_Kept]:
-    tolerance_ns = round(options.tolerance * 1e9)
+) -> tuple[list[_Kept], dict[str, Any]]:
+    rule = MatchRule(options.match, options.tolerance, options.max_age)
+    other = alternative(rule)
+    labelled = {rule.kind: 0, other.kind: 0}
+    unlabelled: dict[MatchKind, dict[str, int]] = {
+        k: dict.fromkeys(DROP_REASONS[k], 0) for k in (rule.kind, other.kind)
+    }
+    timing = []
     wanted = set(options.classes) if options.classes is not None else set(CLASS_NAMES)
     keep_index = np.array([CLASS_INDEX[c] for c in CLASS_NAMES if c in wanted])
     kept = []
@@ -227,17 +231,24 @@ def _match_all(
     for bag in bags:
         s = bag.scans
         dropped[DROP_UNUSABLE] += s.unusable
-        cls = match_labels(s.stamps, bag.labels, tolerance_ns)
+        cls = match(s.stamps, bag.labels, rule)
+        for r, c in ((rule, cls), (other, match(s.stamps, bag.labels, other))):
+            for k, v in drop_counts(c, r.kind).items():
+                unlabelled[r.kind][k] += v
+            labelled[r.kind] += int((c >= 0).sum())
+        timing.append((bag.name, gaps(bag.labels["stamp_ns"].to_numpy(), s.stamps)))
         no_label = cls < 0
         filtered = ~no_label & ~np.isin(cls, keep_index)
-        dropped[DROP_NO_LABEL] += int(no_label.sum())
+        for k, v in drop_counts(cls, rule.kind).items():
+            dropped[k] += v
         dropped[DROP_FILTERED] += int(filtered.sum())
         keep = np.flatnonzero(~no_label & ~filtered)
         start = int(s.stamps.min()) if len(s.stamps) else 0
         blocks = block_ids(s.stamps, start, options.block_seconds) + block_offset
         block_offset = int(blocks.max()) + 1 if len(blocks) else block_offset
         kept.append(_Kept(bag, keep, cls[keep], blocks[keep]))
-    return kept
+    lo = options.labels
+    return kept, matching_report(rule, labelled, unlabelled, timing, lo.topic_name, lo.kind)
 
 
 def extract(
@@ -257,8 +268,8 @@ def extract(
     names = _bag_names(paths)
     bags = [read_bag(p, n, options, quiet) for p, n in zip(paths, names, strict=True)]
 
-    dropped = {DROP_NO_LABEL: 0, DROP_FILTERED: 0, DROP_UNUSABLE: 0}
-    parts = _match_all(bags, options, dropped)
+    dropped = dict.fromkeys((*DROP_REASONS[options.match], DROP_FILTERED, DROP_UNUSABLE), 0)
+    parts, matching = _match_all(bags, options, dropped)
     scans_read = sum(len(b.scans.stamps) + b.scans.unusable for b in bags)
     kept = sum(len(p.keep) for p in parts)
     if kept == 0:
@@ -266,7 +277,7 @@ def extract(
         where = bags[0].path if len(bags) == 1 else f"{len(bags)} bags"
         raise AisraError(
             f"no scan was kept out of {scans_read} read ({reasons or 'no scans'}); "
-            f"check --tolerance ({options.tolerance} s), --stamp and --classes",
+            f"check {_match_options(options)}, --stamp and --classes",
             where,
         )
     assert kept + sum(dropped.values()) == scans_read
@@ -275,16 +286,17 @@ def extract(
     labels = class_names[np.concatenate([p.classes for p in parts])]
     blocks = np.concatenate([p.blocks for p in parts])
     if options.split == "stratified":
-        is_test = stratified_split(labels, options.test_size, options.seed)
+        split = stratified_split(labels, options.test_size, options.seed)
     else:
-        is_test = block_split(labels, blocks, options.test_size, options.seed)
+        split = block_split(labels, blocks, options.test_size, options.seed)
+    is_test = split.is_test
 
     ext = options.format
     with Staging() as stage:
-        files = {"dataset": f"dataset.{ext}", "scaler": "scaler.json"}
+        extra_files = {}
         if options.per_topic:  # before the dropped rows are squeezed out
             _write_per_topic(bags, out_dir, stage, ext)
-            files |= {"scans": f"scans.{ext}", "labels": f"labels.{ext}"}
+            extra_files = {"scans": f"scans.{ext}", "labels": f"labels.{ext}"}
         tables, train_parts, row = [], [], 0
         for p in parts:
             n = compact_rows(p.bag.scans.ranges, p.keep)
@@ -292,22 +304,20 @@ def extract(
             test = is_test[row : row + n]
             train_parts.append(x[~test])
             tables.append(
-                {
-                    "stamp_ns": p.bag.scans.stamps[p.keep],
-                    "bag": np.full(n, p.bag.name),
-                    "block": p.blocks,
-                    **dict(zip(range_columns(options.beams), x.T, strict=True)),
-                    "label": labels[row : row + n],
-                    "split": np.where(test, "test", "train"),
-                }
+                table_part(
+                    stamp_ns=p.bag.scans.stamps[p.keep],
+                    bag=p.bag.name,
+                    block=p.blocks,
+                    ranges=x,
+                    label=labels[row : row + n],
+                    is_test=test,
+                )
             )
             row += n
         scaler = fit_scaler(train_parts)
         del train_parts
-        dataset = stage.path(out_dir / files["dataset"])
-        write_table(tables, dataset, ext)
         invalid = np.concatenate([b.scans.invalid for b in bags])
-        report: dict[str, Any] = {
+        details: dict[str, Any] = {
             "bags": [
                 {
                     "path": str(b.path),
@@ -315,25 +325,28 @@ def extract(
                     "duration_s": round(b.duration_s, 3),
                     "messages": b.messages,
                     "scan_rate_hz": _rate(b.scans.stamps),
+                    "damage": b.damage,
                 }
                 for b in bags
             ],
             "messages_read": dict(sum((Counter(b.messages) for b in bags), Counter())),
             "scans": {"read": scans_read, "kept": kept, "dropped": dropped},
+            "matching": matching,
+            "split": split.report(options.split),
             "invalid_returns_per_scan": round(float(invalid.mean()), 3) if len(invalid) else 0.0,
-            "classes": [c for c in CLASS_NAMES if c in set(labels.tolist())],
-            "splits": {
-                "train": _histogram(labels[~is_test]),
-                "test": _histogram(labels[is_test]),
-            },
             "geometry": _geometry_report(bags),
-            "preprocessing": {"beams": options.beams, "invalid_value": options.invalid_value},
             "options": _options_dict(options),
-            "files": files,
-            "dataset_sha256": sha256_file(dataset),
         }
-        write_json(stage.path(out_dir / "scaler.json"), scaler)
-        write_json(stage.path(out_dir / "report.json"), report)
+        report = write_dataset(
+            out_dir,
+            tables,
+            ext,
+            scaler,
+            invalid_value=options.invalid_value,
+            extra_files=extra_files,
+            details=details,
+            place=stage.path,
+        )
         stage.commit()
     return report
 
@@ -343,8 +356,8 @@ def _write_per_topic(bags: list[BagData], out_dir: Path, stage: Staging, ext: st
     beams = bags[0].scans.ranges.shape[1]
     scans = [
         {
-            "stamp_ns": b.scans.stamps,
-            "bag": np.full(len(b.scans.stamps), b.name),
+            STAMP_NS: b.scans.stamps,
+            BAG: np.full(len(b.scans.stamps), b.name),
             **dict(zip(range_columns(beams), b.scans.ranges.T, strict=True)),
         }
         for b in bags
@@ -353,16 +366,24 @@ def _write_per_topic(bags: list[BagData], out_dir: Path, stage: Staging, ext: st
     frames = []
     for b in bags:
         f = b.labels.copy()
-        f.insert(1, "bag", b.name)
-        f["label"] = np.asarray(CLASS_NAMES)[f.pop("class_index").to_numpy()]
+        f.insert(1, BAG, b.name)
+        f[LABEL] = np.asarray(CLASS_NAMES)[f.pop("class_index").to_numpy()]
         frames.append(f)
     labels = pd.concat(frames, ignore_index=True)
     columns = {k: labels[k].to_numpy() for k in labels.columns}
     write_table([columns], stage.path(out_dir / f"labels.{ext}"), ext)
 
 
+def _match_options(options: ExtractOptions) -> str:
+    if options.match == "hold":
+        return f"--max-age ({options.max_age} s)"
+    return f"--tolerance ({options.tolerance} s) or --match hold"
+
+
 def _options_dict(options: ExtractOptions) -> dict[str, Any]:
     d = asdict(options)
+    if math.isinf(d["max_age"]):
+        d["max_age"] = None  # JSON has no infinity: null is no limit
     d["labels"]["topic"] = options.labels.topic_name
     if d["classes"] is not None:
         d["classes"] = list(d["classes"])

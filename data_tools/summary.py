@@ -5,6 +5,28 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from data_tools.dataset_format import REPORT_JSON
+from data_tools.match import REASON_TEXT
+
+
+def _reason(key: str) -> str:
+    return REASON_TEXT.get(key, key.replace("_", " "))
+
+
+def _matching(m: dict[str, Any] | None) -> list[str]:
+    """The rule used, what it labelled, what the other rule would have; the hint if any."""
+    if not m:
+        return []
+    (used, r), (other, o) = m["per_rule"].items()
+    why = ", ".join(f"{_reason(k)} {v}" for k, v in r["dropped"].items())
+    lines = [
+        f"match {used} ({m['description']}): {r['labelled']} scans labelled, "
+        f"{sum(r['dropped'].values())} not ({why}); --match {other} would label {o['labelled']}"
+    ]
+    if m.get("hint"):
+        lines.append(m["hint"])
+    return lines
+
 
 def format_summary(report: dict[str, Any], out_dir: Path) -> str:
     s = report["scans"]
@@ -13,14 +35,22 @@ def format_summary(report: dict[str, Any], out_dir: Path) -> str:
         msgs = ", ".join(f"{k} {v}" for k, v in b["messages"].items())
         rate = f", scans at {b['scan_rate_hz']} Hz" if b["scan_rate_hz"] else ""
         lines.append(f"  {b['name']}: {b['duration_s']:.1f} s, {msgs}{rate}")
+        if d := b.get("damage"):
+            at = f" at byte {d['damaged_at_byte']:,}" if d["damaged_at_byte"] is not None else ""
+            lost = "nothing lost" if d["complete"] else "the rest is lost"
+            lines.append(
+                f"    damaged: {d['problem']}{at}; {d['messages_recovered']} messages recovered, "
+                f"the last at {d['last_good_message_utc']}; {lost}"
+            )
     for g in report["geometry"]:
         lines.append(
             f"  geometry: {g['beams']} beams over {g['field_of_view_deg']}° from "
             f"{g['angle_min_deg']}°, {g['range_min']:.3g}–{g['range_max']:.3g} m "
             f"({g['scans']} scans)"
         )
-    dropped = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in s["dropped"].items())
+    dropped = ", ".join(f"{_reason(k)} {v}" for k, v in s["dropped"].items())
     lines.append(f"scans: {s['read']} read, {s['kept']} kept; dropped: {dropped}")
+    lines.extend(_matching(report.get("matching")))
     lines.append(f"invalid returns per scan: {report['invalid_returns_per_scan']:.1f} on average")
     classes = report["classes"]
     width = max(len(c) for c in classes)
@@ -29,6 +59,8 @@ def format_summary(report: dict[str, Any], out_dir: Path) -> str:
         tr = report["splits"]["train"].get(c, 0)
         te = report["splits"]["test"].get(c, 0)
         lines.append(f"  {c:<{width}} {tr:>8} {te:>8}")
+    for note in report.get("split", {}).get("notes", []):
+        lines.append(f"note: {note}")
     files = ", ".join(report["files"].values())
-    lines.append(f"wrote {out_dir}/: {files}, report.json")
+    lines.append(f"wrote {out_dir}/: {files}, {REPORT_JSON}")
     return "\n".join(lines)

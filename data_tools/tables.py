@@ -15,13 +15,6 @@ import pyarrow.parquet as pq
 
 from aisra.errors import AisraError
 
-RANGE_PREFIX = "range_"
-
-
-def range_columns(beams: int) -> list[str]:
-    """``range_0`` … ``range_{beams-1}``."""
-    return [f"{RANGE_PREFIX}{i}" for i in range(beams)]
-
 
 def write_table(parts: Sequence[Mapping[str, Any]], path: Path, fmt: str) -> None:
     """Write parts of one table (named numpy columns) one after another, as CSV or Parquet.

@@ -6,7 +6,10 @@ Not installed on the robot (the colcon package holds only ``ros_nodes`` and ``ai
 - ``client``: a small rclpy node that publishes scans and collects the node's answers (rclpy).
 - ``synthetic``: synthetic laser scans, the one generator of tests and benchmarks (numpy).
 - ``models``: the node's test model, fitted with aisra-train's pipeline (torch, via training).
+- ``sector_model``: the hand-weighted test model committed under ``tests/fixtures/`` (writing it
+  needs onnx; running it only onnxruntime).
 
 May import: ``aisra``, ``ros_nodes`` (its names, parameters and message formats), ``data_tools``
-and ``training`` (``models`` only), numpy, and rclpy with the message packages (``client`` only).
+and ``training`` (``models`` only), numpy, onnx (``sector_model`` only, lazily), and rclpy with
+the message packages (``client`` only).
 """

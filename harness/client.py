@@ -2,7 +2,9 @@
 
 :class:`ScanClient` is a small rclpy node in the calling process: it publishes LaserScans
 (ranges + :class:`~aisra.scan.ScanGeometry` + stamp) and collects what the node publishes on
-``cmd_vel`` (Twist or TwistStamped), ``~/prediction`` and ``/diagnostics``.
+``cmd_vel`` (Twist or TwistStamped), ``~/prediction`` and ``/diagnostics``; with
+``clock=True`` it also publishes ``/clock`` (:meth:`ScanClient.publish_clock`) for a node run
+with ``use_sim_time``. It reads, sets and describes the node's parameters over their services.
 :meth:`ScanClient.request` publishes one scan and returns the command that answered it: for
 TwistStamped the one with the scan's stamp; for plain Twist the first Twist after the scan
 whose value equals the command in the scan's ``~/prediction`` (matched by stamp), so a
@@ -22,7 +24,7 @@ from __future__ import annotations
 import array
 import os
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
@@ -31,12 +33,14 @@ import numpy.typing as npt
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist, TwistStamped
-from rcl_interfaces.srv import GetParameters
+from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.srv import DescribeParameters, GetParameters, SetParameters
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.parameter import parameter_value_to_python
+from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import LaserScan
 from std_srvs.srv import SetBool
 
@@ -100,8 +104,10 @@ class ScanClient:
     """A client node in this process: publishes scans, collects commands and predictions.
 
     ``stamped`` must match the node's ``use_stamped``. Topic names are as the node sees them
-    after its remaps. The client sets this process's ``ROS_DOMAIN_ID`` and
-    ``ROS_AUTOMATIC_DISCOVERY_RANGE`` (rmw reads them from the environment).
+    after its remaps. ``clock`` makes a ``/clock`` publisher for a node with ``use_sim_time``
+    (:meth:`wait_connected` then also waits for the node's ``/clock`` subscription).
+    The client sets this process's ``ROS_DOMAIN_ID`` and ``ROS_AUTOMATIC_DISCOVERY_RANGE`` (rmw
+    reads them from the environment).
     """
 
     def __init__(
@@ -113,6 +119,7 @@ class ScanClient:
         node: str = NODE,
         domain_id: int | None = None,
         name: str = "aisra_test_client",
+        clock: bool = False,
     ) -> None:
         self.domain_id = default_domain_id() if domain_id is None else domain_id
         os.environ.update(ros_environment(self.domain_id, base={}))
@@ -142,6 +149,11 @@ class ScanClient:
         )
         self.enable_client = self.node.create_client(SetBool, f"{node}/enable")
         self.param_client = self.node.create_client(GetParameters, f"{node}/get_parameters")
+        self.set_param_client = self.node.create_client(SetParameters, f"{node}/set_parameters")
+        self.describe_client = self.node.create_client(
+            DescribeParameters, f"{node}/describe_parameters"
+        )
+        self.clock_pub = self.node.create_publisher(Clock, "/clock", 10) if clock else None
 
     # -- callbacks -------------------------------------------------------------------------
 
@@ -190,13 +202,15 @@ class ScanClient:
             self.executor.spin_once(timeout_sec=min(left, 0.05))
 
     def wait_connected(self, timeout: float = 20.0) -> None:
-        """Until the node subscribes to our scans and we hear its cmd_vel and prediction."""
+        """Until the node subscribes to our scans (and clock) and we hear its cmd_vel and
+        prediction."""
 
         def connected() -> bool | None:
             ok = (
                 self.scan_pub.get_subscription_count() > 0
                 and self.cmd_sub.get_publisher_count() > 0
                 and self.prediction_sub.get_publisher_count() > 0
+                and (self.clock_pub is None or self.clock_pub.get_subscription_count() > 0)
             )
             return True if ok else None
 
@@ -219,6 +233,14 @@ class ScanClient:
         sent = time.perf_counter_ns()
         self.scan_pub.publish(msg)
         return stamp, sent
+
+    def publish_clock(self, time_ns: int) -> None:
+        """Publish ``time_ns`` (ROS time, ns) on ``/clock``; needs ``clock=True``."""
+        if self.clock_pub is None:
+            raise RuntimeError("this ScanClient has no /clock publisher (make it with clock=True)")
+        msg = Clock()
+        ns_to_stamp(int(time_ns), msg.clock)
+        self.clock_pub.publish(msg)
 
     def prediction_for(self, stamp_ns: int, timeout: float = 10.0) -> Prediction:
         return self.wait_for(
@@ -288,6 +310,27 @@ class ScanClient:
             got = response.values
             values[name] = parameter_value_to_python(got[0]) if got else None
         return values
+
+    def set_parameters(
+        self, values: Mapping[str, Any], timeout: float = 10.0
+    ) -> list[tuple[bool, str]]:
+        """Set the node's parameters (one SetParameters call); ``(successful, reason)`` each.
+
+        Python types pick the parameter type: write doubles as floats (``1.0``, not ``1``).
+        """
+        request = SetParameters.Request(
+            parameters=[Parameter(n, value=v).to_parameter_msg() for n, v in values.items()]
+        )
+        response = self._call(self.set_param_client, request, timeout)
+        return [(r.successful, r.reason) for r in response.results]
+
+    def describe_parameters(
+        self, names: Sequence[str], timeout: float = 10.0
+    ) -> dict[str, ParameterDescriptor]:
+        """The node's descriptors of ``names`` (description, read-only flag, ranges)."""
+        request = DescribeParameters.Request(names=list(names))
+        response = self._call(self.describe_client, request, timeout)
+        return {d.name: d for d in response.descriptors}
 
     def close(self) -> None:
         self.executor.shutdown()

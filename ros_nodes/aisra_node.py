@@ -4,11 +4,14 @@
 TwistStamped with ``use_stamped``) out; ``~/enable`` (std_srvs/SetBool); ``~/prediction`` (see
 :mod:`ros_nodes.prediction`); ``/diagnostics``. The decisions are
 :class:`aisra.control.Controller`'s; this module is only the ROS plumbing around it.
+The control parameters and ``scan_timeout`` can be set at run time (checked by
+:func:`ros_nodes.params.read_settings`, as at start-up); the others are read-only.
 Runtime imports: numpy, onnxruntime, rclpy, the message packages and ``aisra``.
 """
 
 from __future__ import annotations
 
+import array
 import gc
 import signal
 import sys
@@ -21,10 +24,15 @@ import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist, TwistStamped
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
 from rclpy.duration import Duration
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
@@ -38,7 +46,15 @@ from aisra.labels import CLASS_NAMES
 from aisra.policy import OnnxPolicy
 from aisra.scan import ScanGeometry
 from ros_nodes.interface import DIAGNOSTIC_NAME, NODE_NAME, READY_MESSAGE
-from ros_nodes.params import DEFAULTS, DESCRIPTIONS, VELOCITY_PREFIX, NodeSettings, read_settings
+from ros_nodes.params import (
+    TABLE,
+    VELOCITY_PREFIX,
+    NodeSettings,
+    ParamSpec,
+    is_node_parameter,
+    read_settings,
+    velocity_description,
+)
 from ros_nodes.prediction import prediction_msg
 from ros_nodes.stats import LatencyWindow
 
@@ -77,11 +93,9 @@ class InferenceNode(Node):
         self.watchdog = self.create_timer(s.scan_timeout, self._on_watchdog)
         self.diagnostics_timer = self.create_timer(s.diagnostics_period, self._on_diagnostics)
 
-        unused = sorted(set(s.control.velocities) - set(self.policy.classes))
-        if unused:
-            self.get_logger().warning(
-                f"velocity override(s) for {', '.join(unused)} unused: the model has no such class"
-            )
+        self._warn_unused_overrides(s)
+        # Registered after declaring, so it sees only run-time sets.
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         cmd_kind = "TwistStamped" if s.use_stamped else "Twist"
         c = s.control
         self.get_logger().info(
@@ -97,26 +111,70 @@ class InferenceNode(Node):
 
     def _declare_and_read(self) -> NodeSettings:
         try:
-            for name, default in DEFAULTS.items():
-                self.declare_parameter(
-                    name, default, ParameterDescriptor(description=DESCRIPTIONS[name])
-                )
-            overrides: dict[str, Any] = {}
+            for spec in TABLE:
+                self.declare_parameter(spec.name, spec.default, descriptor(spec))
             for cls in CLASS_NAMES:
-                name = VELOCITY_PREFIX + cls
-                p = self.declare_parameter(
-                    name,
+                self.declare_parameter(
+                    VELOCITY_PREFIX + cls,
                     Parameter.Type.DOUBLE_ARRAY,
-                    ParameterDescriptor(description=f"[linear, angular] for class {cls}"),
+                    ParameterDescriptor(description=velocity_description(cls)),
                 )
-                if p.type_ != Parameter.Type.NOT_SET:
-                    overrides[cls] = p.value
         except ParameterException as e:
             text = str(e.args[0]) if e.args else str(e)
             if "expecting type 'DOUBLE" in text:
                 text += " (write doubles with a decimal point: 1.0, not 1)"
             raise AisraError(f"bad parameter: {text}") from None
-        return read_settings(lambda n: self.get_parameter(n).value, overrides)
+        return self._read_settings()
+
+    def _read_settings(self, changes: Sequence[Parameter] = ()) -> NodeSettings:
+        """The settings from the current parameters with ``changes`` applied (not stored)."""
+        new = {p.name: p for p in changes}
+
+        def param(name: str) -> Parameter:
+            return new[name] if name in new else self.get_parameter_or(name)
+
+        overrides: dict[str, Any] = {}
+        for cls in CLASS_NAMES:
+            p = param(VELOCITY_PREFIX + cls)
+            if p.type_ != Parameter.Type.NOT_SET:
+                overrides[cls] = p.value
+        return read_settings(lambda n: param(n).value, overrides)
+
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        """A run-time set: check it as at start-up, then use it from the next scan.
+
+        rclpy has already refused read-only parameters, wrong types and values out of range.
+        """
+        ours = [p for p in params if is_node_parameter(p.name)]
+        if not ours:
+            return SetParametersResult(successful=True)
+        try:
+            self._apply(self._read_settings(ours))
+        except AisraError as e:
+            return SetParametersResult(successful=False, reason=str(e))
+        except (MemoryError, ValueError) as e:  # e.g. a vote window too large to allocate
+            return SetParametersResult(successful=False, reason=f"cannot apply: {e}")
+        changed = ", ".join(f"{p.name}={_shown(p.value)}" for p in ours)
+        self.get_logger().info(f"parameters set: {changed}")
+        return SetParametersResult(successful=True)
+
+    def _apply(self, s: NodeSettings) -> None:
+        """Swap in new settings (only the live ones can differ from the current ones)."""
+        self.controller.reconfigure(s.control)
+        if s.scan_timeout != self.settings.scan_timeout:
+            self.watchdog.timer_period_ns = round(s.scan_timeout * 1e9)
+            self.watchdog.reset()
+        old, self.settings = self.settings, s
+        self._warn_unused_overrides(s, old)
+
+    def _warn_unused_overrides(self, s: NodeSettings, old: NodeSettings | None = None) -> None:
+        unused = sorted(set(s.control.velocities) - set(self.policy.classes))
+        if old is not None:
+            unused = [c for c in unused if c not in old.control.velocities]
+        if unused:
+            self.get_logger().warning(
+                f"velocity override(s) for {', '.join(unused)} unused: the model has no such class"
+            )
 
     # -- the scan path ---------------------------------------------------------------------
 
@@ -244,13 +302,43 @@ class InferenceNode(Node):
         self._window_unusable = 0
 
 
+def _shown(value: object) -> object:
+    """A parameter value for the log (an array as a list)."""
+    return list(value) if isinstance(value, array.array) else value
+
+
+def descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    """The ParameterDescriptor of a table entry: description, read-only flag and range."""
+    d = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
+    if spec.limits is not None:
+        low, high = spec.limits
+        if isinstance(spec.default, int):
+            d.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=1)]
+        else:
+            d.floating_point_range = [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
+    return d
+
+
 def create_node(**node_kwargs: Any) -> InferenceNode:
     """Build the node (rclpy must be initialised); raise AisraError on a bad start-up."""
     return InferenceNode(**node_kwargs)
 
 
+# The longest the executor waits in C. Python runs our signal handlers only between waits, and
+# with use_sim_time no timer wakes it while /clock stands still.
+SPIN_WAKE_SECONDS = 0.25
+
+
 def _interrupt(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
+
+
+def _spin(node: Node) -> None:
+    """``rclpy.spin(node)``, waking at least every :data:`SPIN_WAKE_SECONDS`."""
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    while rclpy.ok():
+        executor.spin_once(timeout_sec=SPIN_WAKE_SECONDS)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -277,7 +365,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     gc.collect()
     gc.freeze()
     try:
-        rclpy.spin(node)
+        _spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         node.get_logger().info("stopping: publishing a zero velocity")
     finally:

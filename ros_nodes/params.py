@@ -1,8 +1,11 @@
 """The node's parameters: names, defaults, and their checked form (no rclpy here).
 
-``config/aisra.yaml`` lists every entry of :data:`DEFAULTS` with the same value (a test checks
-it). Per-class velocity overrides are the optional parameters ``velocities.<class>``
-(``[linear, angular]`` as doubles); unset, ``model.json``'s velocities apply.
+:data:`TABLE` is the one list of the parameters (name, default, description, read-only or live,
+range): the node declares from it, ``config/aisra.yaml`` lists every entry of :data:`DEFAULTS`
+with the same value (a test checks it), and the simulator maps a ``ControlConfig`` onto it
+(:func:`control_parameters`). Per-class velocity overrides are the optional, live parameters
+``velocities.<class>`` (``[linear, angular]`` as doubles); unset, ``model.json``'s velocities
+apply. :func:`read_settings` checks a set of values, at start-up and on every run-time set.
 """
 
 from __future__ import annotations
@@ -18,47 +21,143 @@ from aisra.labels import BURGER_MAX_ANGULAR, BURGER_MAX_LINEAR, CLASS_NAMES
 
 ParamValue = bool | int | float | str | list[str] | list[float]
 
-DEFAULTS: dict[str, ParamValue] = {
-    "model_dir": "",
-    "providers": ["CPUExecutionProvider"],
-    "intra_op_threads": 1,
-    "use_stamped": False,
-    "frame_id": "base_link",
-    "linear_scale": 1.0,
-    "angular_scale": 1.0,
-    "stop_distance": DEFAULT_STOP_DISTANCE,
-    "stop_half_angle": DEFAULT_STOP_HALF_ANGLE,
-    "scan_timeout": 0.5,
-    "min_confidence": 0.0,
-    "low_confidence": "stop",
-    "smoothing": 1,
-    "max_linear": BURGER_MAX_LINEAR,
-    "max_angular": BURGER_MAX_ANGULAR,
-    "start_enabled": True,
-    "diagnostics_period": 1.0,
-}
+INT64_MAX = 2**63 - 1  # an IntegerRange bound for "no upper limit"
 
-DESCRIPTIONS: dict[str, str] = {
-    "model_dir": "directory holding model.onnx and model.json (required)",
-    "providers": "onnxruntime execution providers in order of preference",
-    "intra_op_threads": "onnxruntime intra-op threads (0: onnxruntime's default)",
-    "use_stamped": "publish geometry_msgs/TwistStamped (stamped with the scan's stamp)",
-    "frame_id": "frame_id of a TwistStamped",
-    "linear_scale": "factor on every class's linear velocity",
-    "angular_scale": "factor on every class's angular velocity",
-    "stop_distance": "m; a valid return nearer than this in the front sector stops forward motion",
-    "stop_half_angle": "rad; half-width of the front sector of the stop zone (0.5236 = 30°)",
-    "scan_timeout": "s without a scan before the watchdog publishes a zero velocity",
-    "min_confidence": "below this top probability the node stops or holds",
-    "low_confidence": "'stop' or 'hold' (the last command) below min_confidence",
-    "smoothing": "majority vote over the last N predictions (1: off)",
-    "max_linear": "m/s; |linear| is clamped to this",
-    "max_angular": "rad/s; |angular| is clamped to this",
-    "start_enabled": "drive from start-up (else wait for ~/enable)",
-    "diagnostics_period": "s between /diagnostics messages",
-}
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One parameter: its default, what it means, whether it can change at run time, its range.
+
+    ``limits`` (inclusive, ``(low, high)``, ints for an integer parameter) is only what
+    ``ros2 param describe`` shows and what rclpy checks first; the rules are
+    :func:`read_settings`' (and :meth:`ControlConfig.validate`'s), which never accept a value
+    outside it (a test checks it). ``read_only`` parameters are fixed at start-up.
+    """
+
+    name: str
+    default: ParamValue
+    description: str
+    read_only: bool = False
+    limits: tuple[float, float] | None = None
+
+
+TABLE: tuple[ParamSpec, ...] = (
+    ParamSpec(
+        "model_dir", "", "directory holding model.onnx and model.json (required)", read_only=True
+    ),
+    ParamSpec(
+        "providers",
+        ["CPUExecutionProvider"],
+        "onnxruntime execution providers in order of preference",
+        read_only=True,
+    ),
+    ParamSpec(
+        "intra_op_threads",
+        1,
+        "onnxruntime intra-op threads (0: onnxruntime's default)",
+        read_only=True,
+        limits=(0, INT64_MAX),
+    ),
+    ParamSpec(
+        "use_stamped",
+        False,
+        "publish geometry_msgs/TwistStamped (stamped with the scan's stamp)",
+        read_only=True,
+    ),
+    ParamSpec("frame_id", "base_link", "frame_id of a TwistStamped", read_only=True),
+    ParamSpec("linear_scale", 1.0, "factor on every class's linear velocity"),
+    ParamSpec("angular_scale", 1.0, "factor on every class's angular velocity"),
+    ParamSpec(
+        "stop_distance",
+        DEFAULT_STOP_DISTANCE,
+        "m; a valid return nearer than this in the front sector stops forward motion",
+        limits=(0.0, math.inf),
+    ),
+    ParamSpec(
+        "stop_half_angle",
+        DEFAULT_STOP_HALF_ANGLE,
+        "rad; half-width of the front sector of the stop zone (0.5236 = 30°)",
+        limits=(0.0, math.pi),
+    ),
+    ParamSpec(
+        "scan_timeout",
+        0.5,
+        "s without a scan before the watchdog publishes a zero velocity",
+        limits=(0.0, math.inf),
+    ),
+    ParamSpec(
+        "min_confidence",
+        0.0,
+        "below this top probability the node stops or holds",
+        limits=(0.0, 1.0),
+    ),
+    ParamSpec("low_confidence", "stop", "'stop' or 'hold' (the last command) below min_confidence"),
+    ParamSpec(
+        "smoothing",
+        1,
+        "majority vote over the last N predictions (1: off)",
+        limits=(1, INT64_MAX),
+    ),
+    ParamSpec(
+        "max_linear",
+        BURGER_MAX_LINEAR,
+        "m/s; |linear| is clamped to this",
+        limits=(0.0, math.inf),
+    ),
+    ParamSpec(
+        "max_angular",
+        BURGER_MAX_ANGULAR,
+        "rad/s; |angular| is clamped to this",
+        limits=(0.0, math.inf),
+    ),
+    ParamSpec(
+        "start_enabled", True, "drive from start-up (else wait for ~/enable)", read_only=True
+    ),
+    ParamSpec(
+        "diagnostics_period",
+        1.0,
+        "s between /diagnostics messages",
+        read_only=True,
+        limits=(0.0, math.inf),
+    ),
+)
+
+PARAMS: dict[str, ParamSpec] = {p.name: p for p in TABLE}
+DEFAULTS: dict[str, ParamValue] = {p.name: p.default for p in TABLE}
+DESCRIPTIONS: dict[str, str] = {p.name: p.description for p in TABLE}
 
 VELOCITY_PREFIX = "velocities."
+
+
+def velocity_description(class_name: str) -> str:
+    """The description of the (live, optional) parameter ``velocities.<class_name>``."""
+    return f"[linear, angular] for class {class_name}, replacing model.json's"
+
+
+def is_node_parameter(name: str) -> bool:
+    """Whether ``name`` is one of the node's own parameters (the table or an override)."""
+    return name in PARAMS or name.startswith(VELOCITY_PREFIX)
+
+
+def live_parameters() -> list[str]:
+    """The table's parameters that can change at run time (besides ``velocities.*``)."""
+    return [p.name for p in TABLE if not p.read_only]
+
+
+def control_parameters(config: ControlConfig) -> dict[str, ParamValue]:
+    """The node parameters that give a controller ``config``: the table's ControlConfig fields
+    (typed as the table's defaults) and one ``velocities.<class>`` per override.
+
+    Raises :class:`AisraError` when ``config`` cannot be used."""
+    config.validate()
+    out: dict[str, ParamValue] = {}
+    for f in fields(ControlConfig):
+        spec = PARAMS.get(f.name)
+        if spec is not None:
+            out[f.name] = type(spec.default)(getattr(config, f.name))
+    for name, (lin, ang) in config.velocities.items():
+        out[VELOCITY_PREFIX + name] = [float(lin), float(ang)]
+    return out
 
 
 @dataclass(frozen=True)

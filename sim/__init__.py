@@ -7,5 +7,6 @@ record → extract → train → DAgger → drive.
 
 May import: ``aisra``, ``ros_nodes`` (its parameter table), ``data_tools``, ``training``,
 ``harness``, the standard library and the desktop libraries (numpy, scipy, pillow, pyyaml,
-matplotlib, tqdm).
+matplotlib, tqdm; joblib and dask/distributed for running the benchmark suite's episodes in
+parallel).
 """

@@ -9,23 +9,12 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
-from aisra.cli import run_cli
+from aisra.cli import add_command, positive_float, run_cli
 from aisra.errors import AisraError
+from data_tools.progress import progress_bar
 from sim.world import BUILTIN_WORLDS
-
-
-def _positive(kind: type[float] | type[int]):  # type: ignore[no-untyped-def]
-    def parse(text: str) -> float | int:
-        try:
-            value = kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-        if not value > 0:
-            raise argparse.ArgumentTypeError(f"must be positive, got {text}")
-        return value
-
-    return parse
 
 
 def _world_help() -> str:
@@ -39,11 +28,9 @@ def build_parser() -> argparse.ArgumentParser:
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--world", default="room", help=_world_help())
     common.add_argument("--seed", type=int, default=1, help="seeds start pose, noise, driver")
-    common.add_argument("--quiet", action="store_true", help="no progress bar")
-    common.add_argument("--debug", action="store_true", help="show tracebacks")
 
-    r = sub.add_parser("record", parents=[common], help="record a demonstration bag")
-    r.add_argument("--minutes", type=_positive(float), default=30.0)
+    r = add_command(sub, "record", cmd_record, parents=[common], help="record a demonstration bag")
+    r.add_argument("--minutes", type=positive_float, default=30.0)
     r.add_argument("-o", "--output", required=True, help="the bag to write (must not exist)")
     r.add_argument(
         "--format",
@@ -57,11 +44,16 @@ def build_parser() -> argparse.ArgumentParser:
         "driver's commands",
     )
     r.add_argument("--beta", type=float, default=0.5, help="DAgger: chance the teacher drives")
-    r.set_defaults(func=cmd_record)
+    r.add_argument(
+        "--teacher",
+        choices=("scripted", "explorer"),
+        default="scripted",
+        help="the demonstrator: gap following, or the explorer with a memory of where it was",
+    )
 
-    d = sub.add_parser("drive", parents=[common], help="score drivers in closed loop")
+    d = add_command(sub, "drive", cmd_drive, parents=[common], help="score drivers in closed loop")
     d.add_argument("--model", help="a model directory (model.onnx + model.json)")
-    d.add_argument("--minutes", type=_positive(float), default=10.0)
+    d.add_argument("--minutes", type=positive_float, default=10.0)
     d.add_argument("-o", "--out", default="drive_out", help="directory for drive.json + PNG")
     d.add_argument("--ros", action="store_true", help="drive the model through the ROS 2 node")
     d.add_argument("--no-reference", action="store_true", help="skip scripted and baseline")
@@ -74,29 +66,23 @@ def build_parser() -> argparse.ArgumentParser:
         default=30.0,
         help="no progress this long is an intervention (0: never)",
     )
-    d.set_defaults(func=cmd_drive)
 
-    m = sub.add_parser("map", parents=[common], help="write a world as a map_server YAML + PGM")
+    m = add_command(
+        sub, "map", cmd_map, parents=[common], help="write a world as a map_server YAML + PGM"
+    )
     m.add_argument("-o", "--output", required=True, help="the YAML to write")
-    m.set_defaults(func=cmd_map)
 
-    s = sub.add_parser("speed", parents=[common], help="measure the simulator's speed")
-    s.add_argument("--seconds", type=_positive(float), default=300.0, help="simulated seconds")
-    s.set_defaults(func=cmd_speed)
+    s = add_command(sub, "speed", cmd_speed, parents=[common], help="measure the simulator's speed")
+    s.add_argument("--seconds", type=positive_float, default=300.0, help="simulated seconds")
+
+    from sim.suite_cli import add_suite_command
+
+    add_suite_command(sub)
     return p
 
 
-def _progress(args: argparse.Namespace, total: float, desc: str):  # type: ignore[no-untyped-def]
-    from tqdm import tqdm
-
-    return tqdm(
-        total=round(total),
-        desc=desc,
-        unit="sim s",
-        disable=args.quiet,
-        file=sys.stderr,
-        leave=False,
-    )
+def _progress(args: argparse.Namespace, total: float, desc: str) -> Any:
+    return progress_bar(total, desc, unit="sim s", quiet=args.quiet)
 
 
 def cmd_record(args: argparse.Namespace) -> int:
@@ -121,13 +107,15 @@ def cmd_record(args: argparse.Namespace) -> int:
             progress=bar,
             learner=learner,
             beta=args.beta,
+            teacher=args.teacher,
         )
     summary = {
         "bag": str(args.output),
         "world": world.name,
         "minutes": args.minutes,
         "seed": args.seed,
-        "driven_by": "scripted" if learner is None else f"dagger (beta {args.beta})",
+        "driven_by": args.teacher if learner is None else f"dagger (beta {args.beta})",
+        "teacher": args.teacher,
         "messages": recorder.counts,
         "labels": label_counts(recorder),
         "collisions": episode.collisions,
@@ -249,7 +237,17 @@ def cmd_speed(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    return run_cli(build_parser(), lambda args: int(args.func(args)), argv)
+    try:
+        return run_cli(build_parser(), argv=argv)
+    except Exception as e:  # a bug, not bad input: still one line (the traceback with --debug)
+        if "--debug" in (sys.argv[1:] if argv is None else list(argv)):
+            raise
+        print(
+            f"aisra-sim: internal error: {type(e).__name__}: {e} (please report it; --debug "
+            "shows the traceback)",
+            file=sys.stderr,
+        )
+        return 1
 
 
 if __name__ == "__main__":

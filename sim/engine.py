@@ -21,11 +21,14 @@ from aisra.scan import ScanGeometry
 from sim.driver import Command
 from sim.laser import Laser, LaserConfig
 from sim.robot import Pose, RobotConfig, clip_command, integrate
+from sim.walkers import Walkers, robot_drove_into
 from sim.world import World
 
 INTERVENTION_SECONDS = 6.0  # the autonomy metric's charge per intervention
 COLLISION = "collision"
 STUCK = "stuck"
+WALKER_HIT = "walker_hit"  # a walker ran into a robot that stood still: not the robot's fault
+INTERVENTIONS = (COLLISION, STUCK)
 
 
 class Driver(Protocol):
@@ -90,7 +93,11 @@ class Episode:
 
     @property
     def interventions(self) -> int:
-        return len(self.events)
+        return sum(e.kind in INTERVENTIONS for e in self.events)
+
+    @property
+    def walker_hits(self) -> int:
+        return sum(e.kind == WALKER_HIT for e in self.events)
 
     def score(self) -> dict[str, Any]:
         """The closed-loop metrics (autonomy as in NVIDIA's end-to-end driving work, ≥ 0)."""
@@ -105,6 +112,7 @@ class Episode:
             "collisions": self.collisions,
             "stuck": self.interventions - self.collisions,
             "interventions": self.interventions,
+            "walker_hits": self.walker_hits,
             "autonomy_pct": round(max(0.0, autonomy), 3),
             "distance_m": round(self.distance, 3),
             "collisions_per_km": None if km <= 0 else round(self.collisions / km, 3),
@@ -121,22 +129,38 @@ class Episode:
 class Simulator:
     """One robot with one laser in one world, seeded."""
 
-    def __init__(self, world: World, config: SimConfig | None = None, seed: int = 0) -> None:
+    def __init__(
+        self,
+        world: World,
+        config: SimConfig | None = None,
+        seed: int = 0,
+        walkers: Walkers | None = None,
+    ) -> None:
         self.world = world
         self.config = config or SimConfig()
         self.seed = seed
         self.rng = np.random.default_rng(seed)
         self.laser = Laser(world, self.config.laser)
         self.geometry = self.config.laser.geometry
-        self.pose = Pose(*world.free_pose(self.rng, self.config.reset_clearance))
+        self.walkers = walkers if walkers is not None and len(walkers) else None
+        self.pose = Pose(0.0, 0.0, 0.0)
+        self.put_down()
 
-    def put_down(self) -> None:
-        """Put the robot on a random free pose (the start, and every intervention)."""
-        self.pose = Pose(*self.world.free_pose(self.rng, self.config.reset_clearance))
+    def put_down(self, t: float = 0.0) -> None:
+        """Put the robot on a random free pose (the start, and every intervention), clear of
+        the walkers at time ``t``."""
+        clearance = self.config.reset_clearance
+        for _ in range(100):
+            self.pose = Pose(*self.world.free_pose(self.rng, clearance))
+            if self.walkers is None or self.walkers.clear_of(
+                self.pose.x, self.pose.y, clearance, t
+            ):
+                return
 
-    def scan(self) -> npt.NDArray[np.float32]:
+    def scan(self, t: float = 0.0) -> npt.NDArray[np.float32]:
         p = self.pose
-        return self.laser.scan(p.x, p.y, p.yaw, self.rng)
+        discs = None if self.walkers is None else self.walkers.discs(t)
+        return self.laser.scan(p.x, p.y, p.yaw, self.rng, discs)
 
     def run(
         self,
@@ -168,7 +192,7 @@ class Simulator:
             if progress is not None and step % per_second == per_second - 1:
                 progress.update(1)
             if step % per_scan == 0:
-                ranges = self.scan()
+                ranges = self.scan(t)
                 cmd = driver.decide(ranges, self.geometry)
                 linear, angular = clip_command(cmd.linear, cmd.angular, cfg.robot)
                 classes[cmd.name] += 1
@@ -181,6 +205,11 @@ class Simulator:
             kind = ""
             if self.world.collides(new.x, new.y, cfg.robot.radius):
                 kind = COLLISION
+            elif self.walkers is not None and len(
+                met := self.walkers.overlapping(new.x, new.y, cfg.robot.radius, t + dt)
+            ):
+                p = self.pose
+                kind = COLLISION if robot_drove_into(p.x, p.y, p.yaw, linear, met) else WALKER_HIT
             elif stuck_steps:
                 # Stuck: within stuck_distance of one point for stuck_seconds.
                 if math.hypot(new.x - checkpoint[0], new.y - checkpoint[1]) > cfg.stuck_distance:
@@ -189,7 +218,7 @@ class Simulator:
                     kind = STUCK
             if kind:
                 events.append(Event(t + dt, new.x, new.y, kind))
-                self.put_down()
+                self.put_down(t + dt)
                 driver.reset()
                 linear = angular = 0.0
                 checkpoint = (self.pose.x, self.pose.y, step)

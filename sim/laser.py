@@ -69,8 +69,36 @@ class Laser:
         n = math.ceil((self.config.range_max + self.world.resolution) / self.step) + 1
         return np.arange(n, dtype=np.float64) * self.step
 
-    def cast(self, x: float, y: float, yaw: float) -> FloatArray:
-        """True distance along each beam to the first occupied cell (``inf`` beyond range)."""
+    def cast(
+        self, x: float, y: float, yaw: float, discs: npt.ArrayLike | None = None
+    ) -> FloatArray:
+        """True distance along each beam to the first occupied cell (``inf`` beyond range).
+
+        ``discs`` (``(k, 3)``: centre x, centre y, radius) are moving obstacles (walkers) seen
+        on top of the map.
+        """
+        dist = self._cast_map(x, y, yaw)
+        if discs is not None:
+            d = np.asarray(discs, dtype=np.float64).reshape(-1, 3)
+            if len(d):
+                dist = np.minimum(dist, self._cast_discs(x, y, yaw, d))
+                dist = np.where(dist > self.config.range_max, np.inf, dist)
+        return dist
+
+    def _cast_discs(self, x: float, y: float, yaw: float, discs: FloatArray) -> FloatArray:
+        """Distance along each beam to the nearest disc (``inf`` where a beam misses them all)."""
+        theta = yaw + self.angles
+        dx, dy = np.cos(theta)[:, None], np.sin(theta)[:, None]
+        rx, ry, r = discs[None, :, 0] - x, discs[None, :, 1] - y, discs[None, :, 2]
+        b = dx * rx + dy * ry  # along the beam to the closest approach
+        c2 = rx * rx + ry * ry - r * r  # < 0: the sensor is inside the disc
+        disc = b * b - c2
+        with np.errstate(invalid="ignore"):
+            t = np.where(c2 <= 0, 0.0, b - np.sqrt(np.maximum(disc, 0.0)))
+        t = np.where((disc >= 0) & ((b > 0) | (c2 <= 0)), t, np.inf)
+        return np.asarray(t.min(axis=1), dtype=np.float64)
+
+    def _cast_map(self, x: float, y: float, yaw: float) -> FloatArray:
         w = self.world
         res = w.resolution
         theta = yaw + self.angles
@@ -78,6 +106,8 @@ class Laser:
         t0 = w.clearance_bound(x, y)
         ts = t0 + self._offsets
         ts = ts[ts <= self.config.range_max + res]
+        if ts.size == 0:  # nothing within range in any direction (open space)
+            return np.full(theta.shape, np.inf)
         px = x + dx[:, None] * ts[None, :]
         py = y + dy[:, None] * ts[None, :]
         ix, iy = w.cells(px, py)
@@ -123,10 +153,17 @@ class Laser:
         dist = np.clip(dist, t_prev, ts[first])
         return np.where(first == 0, ts[0], dist)
 
-    def scan(self, x: float, y: float, yaw: float, rng: np.random.Generator) -> np.ndarray:
+    def scan(
+        self,
+        x: float,
+        y: float,
+        yaw: float,
+        rng: np.random.Generator,
+        discs: npt.ArrayLike | None = None,
+    ) -> np.ndarray:
         """One LaserScan's ``ranges`` (float32): noisy, 0.0 where a return is missing."""
         c = self.config
-        true = self.cast(x, y, yaw)
+        true = self.cast(x, y, yaw, discs)
         noisy = true + rng.normal(0.0, c.noise_std, size=true.shape) if c.noise_std > 0 else true
         valid = np.isfinite(noisy) & (noisy >= c.range_min) & (noisy <= c.range_max)
         if c.dropout > 0:

@@ -100,8 +100,12 @@ def record(
     progress: Progress | None = None,
     learner: Driver | None = None,
     beta: float = 0.5,
+    teacher: str = "scripted",
 ) -> tuple[Episode, BagRecorder]:
     """Drive the scripted driver in ``world`` for ``minutes`` and write the bag ``out``.
+
+    ``teacher`` is ``"scripted"`` (gap following) or ``"explorer"`` (with a memory of where it
+    has been, :class:`sim.explorer.ExplorerDriver`).
 
     With a ``learner`` (DAgger): each scan the teacher's command is executed with chance
     ``beta``, the learner's otherwise, and ``/joy`` always records the teacher's; ``/cmd_vel``
@@ -111,6 +115,12 @@ def record(
 
     sim = Simulator(world, config, seed=seed)
     driver: Driver = ScriptedDriver(seed=seed)
+    if teacher == "explorer":
+        from sim.explorer import ExplorerDriver
+
+        driver = ExplorerDriver(seed=seed)
+    elif teacher != "scripted":
+        raise AisraError(f"unknown teacher {teacher!r}; choose scripted or explorer")
     if learner is not None:
         driver = DaggerDriver(driver, learner, beta, seed)
     with BagWriter(out, fmt) as writer:  # type: ignore[arg-type]

@@ -2,8 +2,12 @@
 
 The simulator publishes each scan as a sensor_msgs/LaserScan and drives with the Twist the node
 answers on ``cmd_vel``. The node runs with a private ``ROS_DOMAIN_ID`` and localhost discovery
-(``ros_nodes.harness``). Simulated time waits for each answer, so the score is the node's own,
-whatever the DDS latency. Importing this module needs rclpy.
+(:mod:`harness.process`), and with ``use_sim_time``: before each scan the simulator publishes
+the simulated time on ``/clock`` and stamps the scan with it, so the node's watchdog runs in
+simulated time (it holds while the simulator waits for an answer, however long that takes on the
+wall clock). Simulated time waits for each answer, so the score is the node's own, whatever the
+DDS latency. The node's parameters come from :func:`ros_nodes.params.control_parameters`.
+Importing this module needs rclpy.
 """
 
 from __future__ import annotations
@@ -18,38 +22,32 @@ import numpy.typing as npt
 from aisra.errors import AisraError
 from aisra.scan import ScanGeometry
 from sim.driver import Command
+from sim.laser import LaserConfig
 
 if TYPE_CHECKING:
     from aisra.control import ControlConfig
 
 
-def node_params(model_dir: Path | str, config: ControlConfig | None) -> dict[str, object]:
-    """The node's parameters for ``model_dir`` and the controller settings of ``config``."""
+def sim_node_params(model_dir: Path | str, config: ControlConfig | None) -> dict[str, object]:
+    """The node's parameters for ``model_dir``, ``config`` and simulated time."""
     from aisra.control import ControlConfig
+    from ros_nodes.params import control_parameters
 
-    c = config or ControlConfig()
-    params: dict[str, object] = {
+    return {
         "model_dir": str(Path(model_dir).resolve()),
         "intra_op_threads": 1,
-        "stop_distance": c.stop_distance,
-        "stop_half_angle": c.stop_half_angle,
-        "min_confidence": c.min_confidence,
-        "low_confidence": c.low_confidence,
-        "smoothing": c.smoothing,
-        "max_linear": c.max_linear,
-        "max_angular": c.max_angular,
-        "linear_scale": c.linear_scale,
-        "angular_scale": c.angular_scale,
-        # simulated time runs faster than the wall clock: never let the watchdog step in
-        "scan_timeout": 3600.0,
+        "use_sim_time": True,
+        **control_parameters(config or ControlConfig()),
     }
-    for name, (lin, ang) in c.velocities.items():
-        params[f"velocities.{name}"] = [float(lin), float(ang)]
-    return params
 
 
 class RosNodeDriver:
-    """A driver whose every decision is the real node's answer to the scan, over DDS."""
+    """A driver whose every decision is the real node's answer to the scan, over DDS.
+
+    It keeps the simulated time itself: scan ``k`` (counted over the driver's life, across
+    episodes and interventions) is at ``(k + 1) * scan_period`` s, the simulator's laser
+    period by default.
+    """
 
     name = "model (ros)"
 
@@ -59,6 +57,7 @@ class RosNodeDriver:
         config: ControlConfig | None = None,
         domain_id: int | None = None,
         timeout: float = 10.0,
+        scan_period: float | None = None,
     ) -> None:
         try:
             from harness.client import ScanClient
@@ -66,14 +65,19 @@ class RosNodeDriver:
         except ImportError as e:
             raise AisraError(f"--ros needs ROS 2 (rclpy) in this Python: {e}") from None
         self.timeout = timeout
+        self.scan_period_ns = round(
+            1e9 * (LaserConfig().period if scan_period is None else scan_period)
+        )
         self._logs = tempfile.TemporaryDirectory(prefix="aisra-sim-ros-")
         self.node = NodeProcess(
-            params=node_params(model_dir, config), domain_id=domain_id, log_dir=self._logs.name
+            params=sim_node_params(model_dir, config),
+            domain_id=domain_id,
+            log_dir=self._logs.name,
         )
         self.client: ScanClient | None = None
         try:
             self.node.__enter__()
-            self.client = ScanClient(domain_id=self.node.domain_id, name="aisra_sim")
+            self.client = ScanClient(domain_id=self.node.domain_id, name="aisra_sim", clock=True)
             self.client.wait_connected()
         except Exception as e:
             self.close()
@@ -85,7 +89,9 @@ class RosNodeDriver:
 
     def decide(self, ranges: npt.NDArray[np.float32], geometry: ScanGeometry) -> Command:
         assert self.client is not None
-        reply = self.client.request(ranges, geometry, timeout=self.timeout)
+        now = (self.scans + 1) * self.scan_period_ns
+        self.client.publish_clock(now)
+        reply = self.client.request(ranges, geometry, stamp_ns=now, timeout=self.timeout)
         self.client.clear()  # keep the collected messages short: one scan in flight at a time
         self.scans += 1
         pred = reply.prediction

@@ -400,6 +400,10 @@ def get_world(spec: str) -> World:
     """A built-in world by name, ``clutter:SEED`` (a random one), or a map_server YAML by path."""
     if spec in BUILTIN_WORLDS:
         return BUILTIN_WORLDS[spec]()
+    if spec.startswith("gen:"):
+        from sim.worldgen import generated_world
+
+        return generated_world(spec)
     if spec.startswith("clutter:"):
         try:
             return clutter_world(int(spec.split(":", 1)[1]))
@@ -408,6 +412,6 @@ def get_world(spec: str) -> World:
     if spec.endswith((".yaml", ".yml")) or Path(spec).exists():
         return load_map_yaml(spec)
     raise AisraError(
-        f"unknown world {spec!r}: give one of {', '.join(BUILTIN_WORLDS)}, clutter:SEED or a "
-        "map YAML path"
+        f"unknown world {spec!r}: give one of {', '.join(BUILTIN_WORLDS)}, clutter:SEED, "
+        "gen:KIND:LEVEL:SEED or a map YAML path"
     )

@@ -47,10 +47,13 @@ LAYERS: dict[str, tuple[set[str], set[str]]] = {
     "ros_nodes": ({"aisra"}, {"numpy", "onnxruntime", "setuptools", "launch", "launch_ros"} | ROS),
     "data_tools": ({"aisra"}, DESKTOP),
     "training": ({"aisra", "data_tools"}, DESKTOP | TRAINING_LIBS),
-    "harness": ({"aisra", "ros_nodes", "data_tools", "training"}, {"numpy", "torch"} | ROS),
+    "harness": (
+        {"aisra", "ros_nodes", "data_tools", "training"},
+        {"numpy", "torch", "onnx"} | ROS,
+    ),
     "sim": (
         {"aisra", "ros_nodes", "data_tools", "training", "harness"},
-        DESKTOP | {"PIL", "matplotlib"},
+        DESKTOP | {"PIL", "matplotlib", "joblib", "dask", "distributed"},
     ),
     "benchmarks": (set(PROJECT) - {"benchmarks"}, DESKTOP | TRAINING_LIBS | ROS | {"psutil"}),
 }

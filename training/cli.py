@@ -14,45 +14,25 @@ from pathlib import Path
 from typing import Any
 
 from aisra.atomic import write_json, write_text
-from aisra.cli import run_cli
+from aisra.cli import add_command, positive_int, run_cli
 from aisra.errors import AisraError
-from training.estimator import OPTIMIZERS
 from training.nets import INITS
+from training.params import OPTIMIZERS, PARAM_RULES, check_param, hidden_arg
 
 COMMANDS = ("train", "cv", "grid")
-
-
-def _hidden(text: str) -> list[int]:
-    try:
-        sizes = [int(s) for s in text.split(",") if s.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a list of layer sizes: {text!r}") from None
-    if not sizes or any(s <= 0 for s in sizes):
-        raise argparse.ArgumentTypeError(f"layer sizes must be positive: {text!r}")
-    return sizes
-
-
-def _positive(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if v <= 0:
-        raise argparse.ArgumentTypeError(f"must be positive: {text!r}")
-    return v
 
 
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("dataset", type=Path, help="dataset directory (or its .csv/.parquet file)")
     m = p.add_argument_group("model")
-    m.add_argument("--hidden", type=_hidden, default=[184, 184], help="layer sizes (184,184)")
+    m.add_argument("--hidden", type=hidden_arg, default=[184, 184], help="layer sizes (184,184)")
     m.add_argument("--init", choices=INITS, default="glorot_uniform")
     m.add_argument("--optimizer", choices=OPTIMIZERS, default="adam")
     m.add_argument("--lr", type=float, default=None, help="learning rate (Keras default)")
-    m.add_argument("--batch-size", type=_positive, default=64)
-    m.add_argument("--epochs", type=_positive, default=200)
+    m.add_argument("--batch-size", type=positive_int, default=64)
+    m.add_argument("--epochs", type=positive_int, default=200)
     m.add_argument("--class-weight", choices=("none", "balanced"), default="none")
-    m.add_argument("--patience", type=_positive, default=None, help="early stopping epochs")
+    m.add_argument("--patience", type=positive_int, default=None, help="early stopping epochs")
     m.add_argument(
         "--validation-fraction",
         type=float,
@@ -60,23 +40,21 @@ def _common(p: argparse.ArgumentParser) -> None:
         help="share of training rows held out for validation curves/early stopping "
         "(default 0.1 for train, 0 for cv/grid)",
     )
-    m.add_argument("--threads", type=_positive, default=1, help="torch threads per fit (1)")
+    m.add_argument("--threads", type=positive_int, default=1, help="torch threads per fit (1)")
     g = p.add_argument_group("run")
     g.add_argument("--seed", type=int, default=0, help="seed: same seed, same metrics (0)")
-    g.add_argument("--quiet", action="store_true", help="no progress bars")
-    g.add_argument("--debug", action="store_true", help="tracebacks on errors")
 
 
 def _parallel(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("parallel")
-    g.add_argument("--jobs", type=_positive, default=1, help="parallel fits with joblib (1)")
+    g.add_argument("--jobs", type=positive_int, default=1, help="parallel fits with joblib (1)")
     g.add_argument(
         "--scheduler",
         default=None,
         metavar="ADDRESS|local",
         help="run the fits on a Dask cluster (address) or a LocalCluster started here",
     )
-    g.add_argument("--folds", type=_positive, default=None)
+    g.add_argument("--folds", type=positive_int, default=None)
     g.add_argument(
         "--groups",
         choices=("none", "blocks"),
@@ -94,30 +72,34 @@ def build_parser() -> argparse.ArgumentParser:
         "MODEL_DIR'. See docs/training.md.",
     )
     sub = parser.add_subparsers(dest="command", required=True)
-    t = sub.add_parser("train", help="train on the train split, test, export MODEL_DIR")
+    t = add_command(
+        sub, "train", cmd_train, help="train on the train split, test, export MODEL_DIR"
+    )
     _common(t)
     t.add_argument("-o", "--out", type=Path, required=True, metavar="MODEL_DIR")
-    c = sub.add_parser("cv", help="k-fold cross-validation on the train split (10 folds)")
+    c = add_command(sub, "cv", cmd_cv, help="k-fold cross-validation on the train split (10 folds)")
     _common(c)
     _parallel(c)
     c.add_argument("-o", "--out", type=Path, default=None, metavar="OUT_DIR")
-    s = sub.add_parser("grid", help="grid search on the train split (3 folds)")
+    s = add_command(sub, "grid", cmd_grid, help="grid search on the train split (3 folds)")
     _common(s)
     _parallel(s)
     s.add_argument("-o", "--out", type=Path, required=True, metavar="OUT_DIR")
     s.add_argument("--grid", type=Path, default=None, help="YAML or JSON grid (study's grid)")
     s.add_argument("--search", choices=("exhaustive", "halving"), default="exhaustive")
     s.add_argument("--resource", choices=("n_samples", "epochs"), default="n_samples")
-    s.add_argument("--factor", type=_positive, default=3, help="halving factor (3)")
+    s.add_argument("--factor", type=positive_int, default=3, help="halving factor (3)")
     s.add_argument("--export", type=Path, default=None, metavar="MODEL_DIR")
     return parser
 
 
+FLAGS = {"learning_rate": "--lr", "n_threads": "--threads"}
+
+
 def model_params(args: argparse.Namespace, validation_fraction: float) -> dict[str, Any]:
+    """The MLP's parameters from the options, checked by ``training.params``."""
     vf = args.validation_fraction if args.validation_fraction is not None else validation_fraction
-    if not 0.0 <= vf < 1.0:
-        raise AisraError(f"--validation-fraction must be in [0, 1), got {vf}")
-    return {
+    params = {
         "hidden": list(args.hidden),
         "init": args.init,
         "optimizer": args.optimizer,
@@ -130,6 +112,13 @@ def model_params(args: argparse.Namespace, validation_fraction: float) -> dict[s
         "seed": args.seed,
         "n_threads": args.threads,
     }
+    for key in PARAM_RULES:
+        try:
+            check_param(key, params[key])
+        except ValueError as e:
+            flag = FLAGS.get(key, "--" + key.replace("_", "-"))
+            raise AisraError(f"{flag}: {e}") from None
+    return params
 
 
 def cmd_train(args: argparse.Namespace) -> int:
@@ -228,8 +217,7 @@ def _argv(argv: list[str] | None) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    handlers = {"train": cmd_train, "cv": cmd_cv, "grid": cmd_grid}
-    return run_cli(build_parser(), lambda args: handlers[args.command](args), _argv(argv))
+    return run_cli(build_parser(), argv=_argv(argv))
 
 
 if __name__ == "__main__":

@@ -25,10 +25,11 @@ from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
 from torch import nn
 
+from data_tools.progress import progress_bar
 from training.loop import train_epoch
-from training.nets import INITS, MLP
+from training.nets import MLP
+from training.params import OPTIMIZERS, PARAM_RULES, check_param
 
-OPTIMIZERS = ("adam", "rmsprop", "sgd")
 # Keras' default learning rates for the study's optimizer names.
 DEFAULT_LEARNING_RATES = {"adam": 1e-3, "rmsprop": 1e-3, "sgd": 1e-2}
 STUDY_HIDDEN = (184, 184)
@@ -127,30 +128,12 @@ class MLPClassifier(ClassifierMixin, BaseEstimator):
         self.verbose = verbose
 
     def _check_params(self) -> None:
-        if self.init not in INITS:
-            raise ValueError(f"init must be one of {', '.join(INITS)}, got {self.init!r}")
-        if self.optimizer not in OPTIMIZERS:
-            raise ValueError(
-                f"optimizer must be one of {', '.join(OPTIMIZERS)}, got {self.optimizer!r}"
-            )
-        if not all(isinstance(h, int | np.integer) and h > 0 for h in self.hidden):
-            raise ValueError(f"hidden must be positive layer sizes, got {self.hidden!r}")
-        for name in ("batch_size", "epochs"):
-            v = getattr(self, name)
-            if not isinstance(v, int | np.integer) or v <= 0:
-                raise ValueError(f"{name} must be a positive integer, got {v!r}")
-        if not (self.class_weight in (None, "balanced") or isinstance(self.class_weight, dict)):
-            raise ValueError(
-                f"class_weight must be None, 'balanced' or a dict, got {self.class_weight!r}"
-            )
-        if self.patience is not None and self.patience <= 0:
-            raise ValueError(f"patience must be a positive integer, got {self.patience!r}")
-        if not 0.0 <= self.validation_fraction < 1.0:
-            raise ValueError(
-                f"validation_fraction must be in [0, 1), got {self.validation_fraction}"
-            )
-        if self.learning_rate is not None and not self.learning_rate > 0:
-            raise ValueError(f"learning_rate must be positive, got {self.learning_rate!r}")
+        """The parameters through ``training.params.check_param``; ``ValueError`` if bad."""
+        for key in PARAM_RULES:
+            value = getattr(self, key)
+            if key == "class_weight" and isinstance(value, dict):
+                continue  # scikit-learn's {class: weight} works here too (not in grid files)
+            check_param(key, value)
 
     def fit(self, X: Any, y: Any) -> MLPClassifier:
         self._check_params()
@@ -198,11 +181,7 @@ class MLPClassifier(ClassifierMixin, BaseEstimator):
         stopping = patience > 0 and len(val_rows) > 0  # no validation rows to spare: no stop
         best = (math.inf, 0, copy.deepcopy(model.state_dict()))
         epochs = range(int(self.epochs))
-        bar = None
-        if self.verbose:
-            from tqdm import tqdm
-
-            bar = tqdm(total=int(self.epochs), desc="epochs", unit="epoch", leave=False)
+        bar = progress_bar(int(self.epochs), "epochs", unit="epoch") if self.verbose else None
         for epoch in epochs:
             loss, acc = train_epoch(model, opt, xt, yt, int(self.batch_size), generator, weight)
             history["loss"].append(loss)

@@ -22,9 +22,8 @@ from sklearn.model_selection import GridSearchCV, HalvingGridSearchCV
 from aisra.errors import AisraError
 from training.cv import check_folds, splitter, train_groups
 from training.dataset import Dataset, require_train_test
-from training.estimator import OPTIMIZERS
-from training.nets import INITS
 from training.parallel import joblib_progress
+from training.params import PARAM_RULES, check_param
 from training.train import make_pipeline
 
 STUDY_GRID: dict[str, list[Any]] = {
@@ -38,59 +37,14 @@ RESOURCES = ("n_samples", "epochs")
 Grid = dict[str, list[Any]]
 
 
-def _positive_int(v: Any) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool) and v > 0
+GRID_KEYS: dict[str, str] = dict(PARAM_RULES)
 
 
-def _hidden(v: Any) -> list[int] | None:
-    if isinstance(v, str):
-        try:
-            v = [int(s) for s in v.split(",") if s.strip()]
-        except ValueError:
-            return None
-    if isinstance(v, list | tuple) and v and all(_positive_int(h) for h in v):
-        return [int(h) for h in v]
-    return None
-
-
-def _checked_value(key: str, v: Any) -> tuple[bool, Any]:
-    """(ok, normalised value) for one grid value of ``key``."""
-    if key in ("epochs", "batch_size"):
-        return _positive_int(v), v
-    if key == "patience":
-        return v is None or _positive_int(v), v
-    if key == "init":
-        return v in INITS, v
-    if key == "optimizer":
-        return v in OPTIMIZERS, v
-    if key == "class_weight":
-        v = None if v in (None, "none") else v
-        return v in (None, "balanced"), v
-    if key == "learning_rate":
-        ok = v is None or (
-            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and v > 0
-        )
-        return ok, None if v is None else float(v)
-    if key == "validation_fraction":
-        ok = isinstance(v, int | float) and not isinstance(v, bool) and 0 <= v < 1
-        return ok, v
-    if key == "hidden":
-        h = _hidden(v)
-        return h is not None, None if h is None else tuple(h)
-    raise AssertionError(key)
-
-
-GRID_KEYS: dict[str, str] = {
-    "epochs": "positive integers",
-    "batch_size": "positive integers",
-    "init": ", ".join(INITS),
-    "optimizer": ", ".join(OPTIMIZERS),
-    "learning_rate": "positive numbers or null",
-    "hidden": "layer sizes such as [184, 184] or '184,184'",
-    "class_weight": "null or 'balanced'",
-    "patience": "positive integers or null",
-    "validation_fraction": "numbers in [0, 1)",
-}
+def _checked_value(key: str, v: Any) -> Any:
+    """One grid value of ``key``, normalised (``hidden`` as a tuple, ``"none"`` as null)."""
+    if key == "class_weight" and v == "none":
+        v = None
+    return check_param(key, v)
 
 
 def check_grid(raw: Any, source: str | Path = "grid") -> Grid:
@@ -108,13 +62,13 @@ def check_grid(raw: Any, source: str | Path = "grid") -> Grid:
             raise AisraError(f"grid key {key!r} has no values", source)
         checked = []
         for v in values:
-            ok, norm = _checked_value(key, v)
-            if not ok:
+            try:
+                checked.append(_checked_value(key, v))
+            except ValueError:
                 raise AisraError(
                     f"grid value {v!r} for {key!r} is not valid; {key} takes {GRID_KEYS[key]}",
                     source,
-                )
-            checked.append(norm)
+                ) from None
         grid[key] = checked
     return grid
 

@@ -15,6 +15,8 @@ from typing import Any
 import joblib
 import joblib.parallel
 
+from data_tools.progress import progress_bar
+
 LOCAL = "local"
 
 
@@ -58,9 +60,7 @@ def fit_backend(jobs: int = 1, scheduler: str | None = None) -> Iterator[str]:
 @contextlib.contextmanager
 def joblib_progress(total: int | None, desc: str, disable: bool = False) -> Iterator[Any]:
     """A tqdm bar on stderr advanced as joblib completes tasks (any backend; main process only)."""
-    from tqdm import tqdm
-
-    bar = tqdm(total=total, desc=desc, unit="fit", disable=disable)
+    bar = progress_bar(total, desc, unit="fit", quiet=disable, leave=True)
     original = joblib.parallel.Parallel.print_progress
 
     seen: dict[int, int] = {}

@@ -3,6 +3,11 @@
 The whole model directory is assembled in a hidden staging directory beside ``MODEL_DIR`` and
 published only after the ONNX parity check passed, so a failed run leaves no model under the final
 name.
+
+The final fit scales with the dataset's ``scaler.json`` (fitted on the train split by
+aisra-extract, checked against the train rows) instead of fitting a scaler again, so the model
+carries the scaler the dataset was published with; cross-validation and grid search
+(:func:`make_pipeline`) fit one per fold.
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+from sklearn.frozen import FrozenEstimator
 from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import MinMaxScaler
 
@@ -25,7 +31,8 @@ from aisra.artifact import MODEL_JSON, MODEL_ONNX
 from aisra.atomic import write_json, write_text
 from aisra.errors import AisraError
 from aisra.policy import OnnxPolicy
-from data_tools.scaler import scaler_to_dict
+from data_tools.dataset_format import SCALER_JSON
+from data_tools.scaler import scaler_from_dict, scaler_to_dict
 from training.dataset import Dataset, require_train_test
 from training.estimator import MLPClassifier
 from training.export import export_artifact, torch_probabilities
@@ -33,15 +40,42 @@ from training.metrics import classification_metrics, majority_baseline
 from training.plots import plot_confusion, plot_learning_curves
 
 PARITY_TOLERANCE = 1e-5
-REPORT_JSON = "report.json"
+TRAINING_REPORT_JSON = "report.json"  # the model directory's report, not the dataset's
 CONFUSION_CSV = "confusion.csv"
 CONFUSION_PNG = "confusion.png"
 CURVES_PNG = "learning_curves.png"
 
 
 def make_pipeline(**params: Any) -> Pipeline:
-    """Min-max scaling (fitted on the rows the pipeline is fitted on) then the MLP."""
+    """Min-max scaling (fitted on the rows the pipeline is fitted on) then the MLP.
+
+    Cross-validation and grid search use it, so each fold's scaler sees that fold's rows only.
+    """
     return Pipeline([("scale", MinMaxScaler()), ("mlp", MLPClassifier(**params))])
+
+
+def dataset_scaler(ds: Dataset) -> MinMaxScaler:
+    """The dataset's ``scaler.json`` as a fitted ``MinMaxScaler``, checked against the train rows.
+
+    aisra-extract fitted it on exactly the train split; its width must be the rows' and its
+    ``n_samples_seen`` the train split's row count, or it belongs to some other table.
+    """
+    path = ds.path.parent / SCALER_JSON
+    train = ds.x[ds.train]
+    scaler = scaler_from_dict(ds.scaler, train.shape[1], path)
+    if scaler.n_samples_seen_ != len(train):
+        raise AisraError(
+            f"was fitted on {scaler.n_samples_seen_} rows but the train split has {len(train)}; "
+            "it is not this table's train split (run aisra-extract bag again)",
+            path,
+        )
+    return scaler
+
+
+def final_pipeline(ds: Dataset, **params: Any) -> Pipeline:
+    """The dataset's train-split scaler (frozen: fitting the pipeline leaves it) then the MLP."""
+    frozen = FrozenEstimator(dataset_scaler(ds))
+    return Pipeline([("scale", frozen), ("mlp", MLPClassifier(**params))])
 
 
 def check_out_dir(out: Path) -> None:
@@ -97,7 +131,7 @@ def training_params(pipe: Pipeline) -> dict[str, Any]:
     params["hidden"] = [int(h) for h in params["hidden"]]
     return params | {
         "estimator": "training.estimator.MLPClassifier",
-        "scaler": "MinMaxScaler fitted on the train split",
+        "scaler": f"the dataset's {SCALER_JSON} (MinMaxScaler fitted on the train split)",
         "epochs_run": int(mlp.n_iter_),
         "best_epoch": int(mlp.best_epoch_),
     }
@@ -112,7 +146,7 @@ def train_and_export(
     require_train_test(ds)
     xtr, ytr = ds.x[ds.train], ds.y[ds.train]
     xte, yte = ds.x[ds.test], ds.y[ds.test]
-    pipe = make_pipeline(**(params | {"verbose": progress}))
+    pipe = final_pipeline(ds, **(params | {"verbose": progress}))
     t0 = time.perf_counter()
     pipe.fit(xtr, ytr)
     fit_seconds = time.perf_counter() - t0
@@ -126,7 +160,7 @@ def train_and_export(
         metrics[split] = classification_metrics(
             y, mlp.classes_[proba.argmax(axis=1)], classes, proba
         )
-    scaler = scaler_to_dict(pipe["scale"])
+    scaler = scaler_to_dict(pipe["scale"].estimator)
     tparams = training_params(pipe)
     out.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".part", dir=out.parent))
@@ -163,7 +197,7 @@ def train_and_export(
             "files": [
                 MODEL_ONNX,
                 MODEL_JSON,
-                REPORT_JSON,
+                TRAINING_REPORT_JSON,
                 CONFUSION_CSV,
                 CONFUSION_PNG,
                 CURVES_PNG,
@@ -173,7 +207,7 @@ def train_and_export(
         write_text(staging / CONFUSION_CSV, confusion_csv(confusion, classes))
         plot_confusion(confusion, classes, staging / CONFUSION_PNG)
         plot_learning_curves(mlp.history_, staging / CURVES_PNG)
-        write_json(staging / REPORT_JSON, report)
+        write_json(staging / TRAINING_REPORT_JSON, report)
         publish(staging, out)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
@@ -217,7 +251,10 @@ def format_summary(report: dict[str, Any], out: Path | str) -> str:
 
 __all__ = [
     "PARITY_TOLERANCE",
+    "TRAINING_REPORT_JSON",
     "check_out_dir",
+    "dataset_scaler",
+    "final_pipeline",
     "format_summary",
     "make_pipeline",
     "parity_check",

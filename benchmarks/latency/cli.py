@@ -11,17 +11,19 @@ from pathlib import Path
 from typing import Any
 
 from aisra.atomic import write_json, write_text
-from aisra.cli import run_cli
+from aisra.cli import common_options, positive_float, positive_int, run_cli
 from aisra.errors import AisraError
 from benchmarks.latency.models import build_default_model, torch_available
 from benchmarks.latency.per_scan import PerScanConfig, run_per_scan
 from benchmarks.latency.platform_info import platform_info
 from benchmarks.latency.report import REFERENCES, add_ratios, goals, markdown, text_table
+from data_tools.progress import progress_bar
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="aisra-bench",
+        parents=[common_options()],
         description="Latency of the scan → command path: per scan in one process, and end to "
         "end through ROS 2 with --ros. Writes bench.json and bench.md to -o DIR.",
     )
@@ -32,7 +34,9 @@ def build_parser() -> argparse.ArgumentParser:
         "with fixed random weights, exported into DIR/model (needs PyTorch)",
     )
     p.add_argument("-o", "--out", type=Path, default=Path("bench_out"), help="output directory")
-    p.add_argument("--scans", type=int, default=10_000, help="timed scans per case (≥ 10,000)")
+    p.add_argument(
+        "--scans", type=positive_int, default=10_000, help="timed scans per case (≥ 10,000)"
+    )
     p.add_argument("--warmup", type=int, default=500, help="untimed scans per case first")
     p.add_argument(
         "--providers",
@@ -43,47 +47,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ros", action="store_true", help="also run the end-to-end ROS 2 part")
     p.add_argument(
         "--ros-duration",
-        type=float,
+        type=positive_float,
         default=30.0,
         help="seconds of scans at each fixed rate (5 Hz, 200 Hz; default 30)",
     )
     p.add_argument(
-        "--ramp-duration", type=float, default=2.0, help="seconds at each step of the rate ramp"
+        "--ramp-duration",
+        type=positive_float,
+        default=2.0,
+        help="seconds at each step of the rate ramp",
     )
     p.add_argument("--no-profile", action="store_true", help="skip the node profile (--ros)")
-    p.add_argument("--quiet", action="store_true", help="no progress bars")
-    p.add_argument("--debug", action="store_true", help="tracebacks on errors")
     return p
 
 
 def check_args(args: argparse.Namespace) -> None:
-    if args.scans < 1:
-        raise AisraError("--scans must be positive")
+    """What the argparse types leave: ``--scans`` and the durations are positive already."""
     if args.warmup < 0:
         raise AisraError("--warmup must be at least 0")
-    if args.ros_duration <= 0 or args.ramp_duration <= 0:
-        raise AisraError("--ros-duration and --ramp-duration must be positive")
-
-
-class _NoProgress:
-    """What stands in for tqdm where it is not installed (a robot may have only the runtime)."""
-
-    def __enter__(self) -> _NoProgress:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        return None
-
-    def update(self, n: int) -> None:
-        return None
-
-
-def _progress(total: int, desc: str, quiet: bool) -> Any:
-    try:
-        from tqdm import tqdm
-    except ImportError:
-        return _NoProgress()
-    return tqdm(total=total, desc=desc, unit="scan", file=sys.stderr, disable=quiet, leave=False)
 
 
 def run(args: argparse.Namespace, argv: Sequence[str]) -> dict[str, Any]:
@@ -111,7 +92,7 @@ def run(args: argparse.Namespace, argv: Sequence[str]) -> dict[str, Any]:
         "references": REFERENCES,
     }
     cfg = PerScanConfig(model_dir, args.scans, args.warmup, providers, args.seed)
-    with _progress(args.scans, "per scan", args.quiet) as bar:
+    with progress_bar(args.scans, "per scan", unit="scan", quiet=args.quiet) as bar:
         per_scan = run_per_scan(cfg, progress=bar.update)
     add_ratios(per_scan["cases"])
     result["per_scan"] = per_scan

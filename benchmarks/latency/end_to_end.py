@@ -26,6 +26,7 @@ import numpy.typing as npt
 
 from aisra.atomic import write_text
 from aisra.errors import AisraError
+from aisra.stamps import ns_to_stamp
 from benchmarks.latency.report import PROFILE_ROWS
 from benchmarks.latency.sched import per_scan as sched_per_scan
 from benchmarks.latency.sched import sched_times
@@ -142,7 +143,7 @@ class RateRun:
         }
 
 
-class Driver:
+class RatePublisher:
     """Publishes a pool of prepared LaserScans at a fixed rate through a ScanClient."""
 
     def __init__(self, client: Any, ranges: npt.NDArray[np.float32]) -> None:
@@ -172,7 +173,7 @@ class Driver:
                 stalls += 1
             msg = self.pool[i % len(self.pool)]
             stamp = client.next_stamp()
-            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
+            ns_to_stamp(stamp, msg.header.stamp)
             t0 = clock()
             publisher.publish(msg)
             publish[i] = clock() - t0
@@ -193,7 +194,7 @@ class Driver:
         return RateRun(rate_hz, achieved, n, latencies, publish, list(client.diagnostics), stalls)
 
 
-def node_params(cfg: E2EConfig) -> dict[str, Any]:
+def bench_node_parameters(cfg: E2EConfig) -> dict[str, Any]:
     params: dict[str, Any] = {"model_dir": str(cfg.model_dir), "use_stamped": True}
     if cfg.providers:
         params["providers"] = list(cfg.providers)
@@ -248,7 +249,7 @@ def _run_end_to_end(cfg: E2EConfig, quiet: bool) -> dict[str, Any]:
     from harness.process import NodeProcess
 
     ranges = room_ranges(LDS01, 64, seed=cfg.seed)
-    params = node_params(cfg)
+    params = bench_node_parameters(cfg)
     cases: dict[str, dict[str, Any]] = {}
     ramp: list[dict[str, Any]] = []
     with (
@@ -256,14 +257,14 @@ def _run_end_to_end(cfg: E2EConfig, quiet: bool) -> dict[str, Any]:
         ScanClient(stamped=True, domain_id=node.domain_id) as client,
     ):
         _connect(client)
-        driver = Driver(client, ranges)
-        driver.run(WARMUP_HZ, WARMUP_S)
+        publisher = RatePublisher(client, ranges)
+        publisher.run(WARMUP_HZ, WARMUP_S)
         for key, rate in FIXED_RATES.items():
             _say(quiet, f"end to end: {rate:g} Hz for {cfg.duration:g} s")
             assert node.proc is not None
             pids = {"node": node.proc.pid, "driver": os.getpid()}
             before = {who: sched_times(pid) for who, pid in pids.items()}
-            run = driver.run(rate, cfg.duration)
+            run = publisher.run(rate, cfg.duration)
             after = {who: sched_times(pid) for who, pid in pids.items()}
             cases[f"e2e_{key}"] = run.summary(f"scan → cmd_vel through ROS 2 at {rate:g} Hz")
             cases[f"e2e_{key}"]["sched"] = {
@@ -279,7 +280,7 @@ def _run_end_to_end(cfg: E2EConfig, quiet: bool) -> dict[str, Any]:
         for rate in _ramp_rates(cfg):
             for attempt in range(1, RAMP_TRIES + 1):
                 _say(quiet, f"end to end ramp: {rate:g} Hz for {cfg.ramp_duration:g} s")
-                run = driver.run(rate, cfg.ramp_duration)
+                run = publisher.run(rate, cfg.ramp_duration)
                 step = run.counts() | {"attempt": attempt}
                 if run.answered:
                     step |= {k: v for k, v in summarize(run.latencies_ns).items() if k != "n"}
@@ -324,15 +325,15 @@ def run_profile(cfg: E2EConfig, ranges: npt.NDArray[np.float32]) -> dict[str, An
     with tempfile.TemporaryDirectory(prefix="aisra-bench-") as tmp:
         node_prof = Path(tmp) / "node.prof"
         command = [sys.executable, "-m", "cProfile", "-o", str(node_prof), "-m"]
-        params = node_params(cfg)
+        params = bench_node_parameters(cfg)
         profiler = cProfile.Profile()
         node = NodeProcess(params=params, command=[*command, "ros_nodes.aisra_node"])
         with node, ScanClient(stamped=True, domain_id=node.domain_id) as client:
             _connect(client)
-            driver = Driver(client, ranges)
-            driver.run(WARMUP_HZ, WARMUP_S)
+            publisher = RatePublisher(client, ranges)
+            publisher.run(WARMUP_HZ, WARMUP_S)
             profiler.enable()
-            run = driver.run(PROFILE_HZ, seconds)
+            run = publisher.run(PROFILE_HZ, seconds)
             profiler.disable()
         if not node_prof.is_file():
             raise AisraError("the profiled node wrote no profile", node_prof)

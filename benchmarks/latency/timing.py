@@ -11,6 +11,8 @@ from typing import Any, NamedTuple
 import numpy as np
 import numpy.typing as npt
 
+from ros_nodes.stats import percentiles
+
 PERCENTILES = (50, 90, 99)
 # The figures every summary holds, in the order of the table.
 SUMMARY_KEYS = ("p50_us", "p90_us", "p99_us", "max_us")
@@ -21,7 +23,7 @@ def summarize(ns: npt.ArrayLike) -> dict[str, float | int]:
     us = np.asarray(ns, dtype=np.float64) / 1e3
     if us.size == 0:
         raise ValueError("no samples to summarize")
-    p50, p90, p99 = np.percentile(us, PERCENTILES)
+    p50, p90, p99 = percentiles(us, PERCENTILES)  # the node's own, so the figures compare
     return {
         "n": int(us.size),
         "min_us": float(us.min()),

@@ -1,17 +1,19 @@
 # Every parameter of the aisra_inference node, with its default.
 # aisra-node --ros-args --params-file ros_nodes/config/aisra.yaml -p model_dir:=/path/to/model
 # (a -p on the command line overrides this file). Units: m, rad, s, m/s, rad/s.
+# Those marked (read-only) are fixed at start-up; the others, and velocities.<class>, can be
+# changed while the node runs: ros2 param set /aisra_inference stop_distance 0.3
 /**:
   ros__parameters:
-    # directory holding model.onnx and model.json (required)
+    # directory holding model.onnx and model.json (required) (read-only)
     model_dir: ""
-    # onnxruntime execution providers in order of preference
+    # onnxruntime execution providers in order of preference (read-only)
     providers: ["CPUExecutionProvider"]
-    # onnxruntime intra-op threads (0: onnxruntime's default)
+    # onnxruntime intra-op threads (0: onnxruntime's default) (read-only)
     intra_op_threads: 1
-    # publish geometry_msgs/TwistStamped (stamped with the scan's stamp)
+    # publish geometry_msgs/TwistStamped (stamped with the scan's stamp) (read-only)
     use_stamped: false
-    # frame_id of a TwistStamped
+    # frame_id of a TwistStamped (read-only)
     frame_id: "base_link"
     # factor on every class's linear velocity
     linear_scale: 1.0
@@ -33,11 +35,11 @@
     max_linear: 0.22
     # rad/s; |angular| is clamped to this
     max_angular: 2.84
-    # drive from start-up (else wait for ~/enable)
+    # drive from start-up (else wait for ~/enable) (read-only)
     start_enabled: true
-    # s between /diagnostics messages
+    # s between /diagnostics messages (read-only)
     diagnostics_period: 1.0
-    # Per-class [linear, angular] overrides of model.json's velocities (doubles), e.g.:
+    # Per-class [linear, angular] overrides of model.json's velocities (doubles, live), e.g.:
     # velocities:
     #   forward: [0.15, 0.0]
     #   left: [0.0, 1.0]

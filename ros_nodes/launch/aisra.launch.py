@@ -2,7 +2,8 @@
 
 Arguments: ``model_dir`` (required), ``params_file`` (default: this package's
 config/aisra.yaml), ``use_stamped`` (true for a TurtleBot3 on Jazzy), ``scan_topic`` and
-``cmd_vel_topic`` (remaps of ``scan`` and ``cmd_vel``), ``namespace``.
+``cmd_vel_topic`` (remaps of ``scan`` and ``cmd_vel``), ``namespace``, ``use_sim_time`` (true
+in a simulator that publishes ``/clock``: the watchdog then runs in simulated time).
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ def generate_launch_description() -> LaunchDescription:
         "scan_topic": ("scan", "LaserScan topic the node reads"),
         "cmd_vel_topic": ("cmd_vel", "velocity topic the node drives"),
         "namespace": ("", "namespace of the node"),
+        "use_sim_time": ("false", "follow /clock (in a simulator)"),
     }
     declared = [
         DeclareLaunchArgument(name, default_value=default, description=text)
@@ -43,6 +45,9 @@ def generate_launch_description() -> LaunchDescription:
             {
                 "model_dir": LaunchConfiguration("model_dir"),
                 "use_stamped": ParameterValue(LaunchConfiguration("use_stamped"), value_type=bool),
+                "use_sim_time": ParameterValue(
+                    LaunchConfiguration("use_sim_time"), value_type=bool
+                ),
             },
         ],
         remappings=[

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from aisra.errors import ScanError
-from aisra.scan import ScanGeometry, preprocess_scan
+from aisra.scan import ScanGeometry, preprocess_scan, valid_returns
 
 DEG = math.pi / 180
 
@@ -152,3 +152,23 @@ def test_unusable_geometry_is_a_scan_error(geometry):
 def test_ranges_must_match_the_geometry():
     with pytest.raises(ScanError, match="ranges"):
         preprocess_scan(np.ones(359), lds01())
+
+
+def test_valid_returns_is_the_one_definition():
+    g = lds01()  # 0.12 … 3.5 m
+    r = np.array([0.12, 3.5, 1.0, 0.0, np.nan, np.inf, -np.inf, 0.11, 3.51, -1.0], np.float32)
+    expected = [True, True, True, False, False, False, False, False, False, False]
+    assert valid_returns(r, g).tolist() == expected
+    # Where range_min says 0 (or less), a 0.0 is still a missing return; tiny returns count.
+    for range_min in (0.0, -1.0):
+        g0 = ScanGeometry(0.0, 2 * math.pi / 10, 10, range_min, 3.5)
+        r0 = np.array([0.0, 1e-3, -0.5, 3.5, np.nan, 2.0, 0.0, 1.0, 1.0, 1.0], np.float32)
+        assert valid_returns(r0, g0).tolist() == [
+            False, True, False, True, False, True, False, True, True, True
+        ]  # fmt: skip
+    # A block of scans: one mask per scan; preprocess_scan counts exactly its invalid entries.
+    block = np.stack([r, r[::-1]])
+    mask = valid_returns(block, ScanGeometry(0.0, 2 * math.pi / 10, 10, 0.12, 3.5))
+    assert mask.shape == (2, 10) and mask.sum(axis=1).tolist() == [3, 3]
+    pre = preprocess_scan(block, ScanGeometry(0.0, 2 * math.pi / 10, 10, 0.12, 3.5), beams=10)
+    assert pre.invalid.tolist() == [7, 7]

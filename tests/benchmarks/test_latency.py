@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import platform
@@ -19,6 +20,7 @@ from benchmarks.latency import cli
 from benchmarks.latency.end_to_end import E2EConfig, ros_unavailable, run_end_to_end
 from benchmarks.latency.models import dense_chain_from_onnx
 from benchmarks.latency.platform_info import platform_info
+from benchmarks.latency.report import goals
 from benchmarks.latency.sched import per_scan as sched_per_scan
 from benchmarks.latency.sched import sched_times, thread_sched_times
 from benchmarks.latency.timing import SUMMARY_KEYS, summarize
@@ -190,8 +192,28 @@ def test_room_scans_look_like_a_lidar():
 def test_summarize_in_microseconds():
     s = summarize([2000, 2000, 2000, 4000])
     assert s["n"] == 4 and s["p50_us"] == 2.0 and s["max_us"] == 4.0 and s["mean_us"] == 2.5
+    assert s["min_us"] == 2.0
+    # Ranks 3·0.9 = 2.7 and 3·0.99 = 2.97 between 2 µs and 4 µs: 2 + 0.7·2, 2 + 0.97·2.
+    assert s["p90_us"] == pytest.approx(3.4) and s["p99_us"] == pytest.approx(3.94)
     with pytest.raises(ValueError):
         summarize([])
+
+
+def test_goals_hold_the_measured_p99_against_the_targets():
+    per_scan = {"cases": {"pipeline_ort_1t": {"p99_us": 50.5, "unpreempted": {"p99_us": 42.0}}}}
+    e2e = {"cases": {"e2e_5hz": {"p99_us": 1999.0}, "e2e_200hz": {"p99_us": 2000.5}}}
+    g = goals(per_scan, e2e)
+    assert g["pipeline_p99_le_50us"] == {"measured_us": 50.5, "met": False}
+    assert g["pipeline_p99_not_preempted_le_50us"] == {"measured_us": 42.0, "met": True}
+    assert g["e2e_5hz_p99_le_2ms"] == {"measured_us": 1999.0, "met": True}
+    assert g["e2e_200hz_p99_le_2ms"] == {"measured_us": 2000.5, "met": False}
+    # A goal exactly on its target is met; one not measured is neither met nor missed.
+    g = goals({"cases": {"pipeline_ort_1t": {"p99_us": 50.0}}}, None)
+    assert g["pipeline_p99_le_50us"]["met"] is True
+    assert g["pipeline_p99_not_preempted_le_50us"] == {"measured_us": None, "met": None}
+    assert (
+        g["e2e_5hz_p99_le_2ms"] == g["e2e_200hz_p99_le_2ms"] == {"measured_us": None, "met": None}
+    )
 
 
 def test_sched_times_of_this_process():
@@ -203,7 +225,8 @@ def test_sched_times_of_this_process():
     assert t is not None and t["cpu_us_per_scan"] > 0 and t["runqueue_wait_us_per_scan"] >= 0
     assert sched_times(2**22 + 12345) is None  # no such process
     own = thread_sched_times()
-    assert own is not None and 0 < own.cpu_ns <= sched_times(os.getpid()).cpu_ns
+    process = sched_times(os.getpid())
+    assert own is not None and process is not None and 0 < own.cpu_ns <= process.cpu_ns
 
 
 def test_platform_info_reports_the_ros_distribution():
@@ -247,13 +270,25 @@ def test_ros_end_to_end_short(default_run, tmp_path):
              "executor_spin_once")  # fmt: skip
     for name in parts:
         check_summary(name, cases[name])
-    assert e2e["ramp"] and e2e["ramp"][0]["rate_hz"] == 100.0
-    assert all(step["driver_stalls"] >= 0 and step["attempt"] in (1, 2) for step in e2e["ramp"])
+    ramp = e2e["ramp"]
+    assert ramp and (ramp[0]["rate_hz"], ramp[0]["attempt"]) == (100.0, 1)
+    for prev, step in itertools.pairwise(ramp):
+        if step["rate_hz"] == prev["rate_hz"]:  # a second try only after a failed first one
+            assert (prev["attempt"], step["attempt"], prev["sustained"]) == (1, 2, False)
+        else:  # the ramp climbs only from a rate it sustained
+            assert step["rate_hz"] > prev["rate_hz"] and step["attempt"] == 1 and prev["sustained"]
+    assert ramp[-1]["sustained"] or ramp[-1]["attempt"] == 2  # it gives up after two tries
+    for step in ramp:
+        assert 0 <= step["answered"] <= step["sent"]  # each scan answered at most once
+        assert step["driver_stalls"] < step["sent"]  # the first scan is never late
+    sustained = [step["rate_hz"] for step in ramp if step["sustained"]]
+    assert e2e["max_sustained_hz"] == (max(sustained) if sustained else None)
     node = e2e["profile"]["node_us_per_scan"]
     assert e2e["profile"]["node_scans"] > 0
     assert node["publish_us"] > 0 and node["take_us"] > 0 and node["controller_step_us"] > 0
     assert (tmp_path / "profile_node.txt").read_text().count("_on_scan") >= 1
-    assert e2e["notes"] and result["goals"]["e2e_5hz_p99_le_2ms"]["met"] in (True, False)
+    assert e2e["notes"]
+    assert result["goals"]["e2e_5hz_p99_le_2ms"]["measured_us"] == cases["e2e_5hz"]["p99_us"]
 
 
 @pytest.mark.ros

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import os
-import shutil
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -45,7 +45,8 @@ def test_random_bytes(tmp_path, capsys):
     junk = tmp_path / "junk.bag"
     junk.write_bytes(np.random.default_rng(1).bytes(5000))
     line = run_bad(capsys, tmp_path, junk)
-    assert "junk.bag" in line and "cannot open bag" in line
+    assert "junk.bag: random-looking bytes, not a ROS bag" in line
+    assert "magic" not in line and "cannot open bag" not in line
 
 
 def test_random_bytes_without_bag_suffix(tmp_path, capsys):
@@ -77,14 +78,17 @@ def test_empty_bag(tmp_path, capsys, fmt):
 
 
 @pytest.mark.parametrize("fraction", [0.02, 0.3, 0.6, 0.9])
-def test_truncated_bag(tmp_path, capsys, bag_format, fraction):
+def test_truncated_bag_with_no_salvage(tmp_path, capsys, bag_format, fraction):
+    """--no-salvage refuses a cut bag, saying what is damaged (salvage: test_salvage.py)."""
     bag = write_drive_bag(tmp_path / BAG_NAMES[bag_format], bag_format, n_scans=200)
     f = data_file(bag.path)
     size = f.stat().st_size
     with f.open("r+b") as fh:
         fh.truncate(int(size * fraction))
-    line = run_bad(capsys, tmp_path, bag.path)
-    assert bag.path.name in line
+    line = run_bad(capsys, tmp_path, bag.path, "--no-salvage")
+    assert f"{bag.path}: damaged bag: " in line
+    assert "no message could be recovered" in line or "refused because of --no-salvage" in line
+    assert "Header could not be read" not in line and "not indexed" not in line
 
 
 def test_corrupted_messages(tmp_path, capsys, bag_format):
@@ -95,7 +99,7 @@ def test_corrupted_messages(tmp_path, capsys, bag_format):
     start = len(data) // 4
     data[start : start + 20000] = rng.bytes(20000)
     f.write_bytes(bytes(data))
-    line = run_bad(capsys, tmp_path, bag.path)
+    line = run_bad(capsys, tmp_path, bag.path, "--no-salvage")
     assert bag.path.name in line
 
 
@@ -149,24 +153,53 @@ def test_one_bad_bag_among_good_ones_writes_nothing(tmp_path, capsys):
     assert "junk.bag" in run_bad(capsys, tmp_path, good.path, junk)
 
 
-def test_interrupted_run_leaves_no_final_file(tmp_path):
-    """Kill the process while it writes: no dataset.csv, no report.json."""
-    bag = write_drive_bag(tmp_path / "big.bag", n_scans=20000, classes=["forward", "left"])
+# Runs aisra-extract with the table writer wrapped so that, once the whole table is staged, the
+# run says so and waits (it would go on to write scaler.json and report.json and commit).
+_PAUSED_RUN = """
+import sys, time
+import data_tools.dataset_format as fmt
+real = fmt.write_table
+def staged_then_wait(parts, path, ext):
+    real(parts, path, ext)
+    print("staged", path, flush=True)
+    time.sleep(120)
+fmt.write_table = staged_then_wait
+from data_tools.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+@pytest.mark.parametrize("how", ["kill", "interrupt"])
+def test_interrupted_run_leaves_no_final_file(tmp_path, how):
+    """Stop the process while its output is staged: nothing appears under a final name."""
+    bag = write_drive_bag(tmp_path / "big.bag", n_scans=400, classes=["forward", "left"])
     out = tmp_path / "out"
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
+    argv = ["bag", str(bag.path), "-o", str(out), "--quiet"]
     proc = subprocess.Popen(
-        [sys.executable, "-m", "data_tools.cli", "bag", str(bag.path), "-o", str(out), "--quiet"],
+        [sys.executable, "-c", _PAUSED_RUN, *argv],
         env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
     )
-    # Wait until the staging file exists, then interrupt it hard.
-    for _ in range(600):
-        if out.exists() and any(out.iterdir()):
-            break
-        if proc.poll() is not None:
-            break
-        subprocess.run(["sleep", "0.05"], check=True)
-    proc.kill()
-    proc.wait()
-    finals = [p.name for p in out.iterdir() if not p.name.startswith(".")] if out.exists() else []
-    assert finals == [] or sorted(finals) == ["dataset.csv", "report.json", "scaler.json"]
-    shutil.rmtree(out, ignore_errors=True)
+    try:
+        line = proc.stdout.readline()  # blocks until the table is staged
+        assert line.startswith("staged "), line + proc.stderr.read()
+        staged = Path(line.split(maxsplit=1)[1].strip())
+        assert staged.parent == out and staged.name.startswith(".dataset.csv.")
+        assert staged.name.endswith(".part") and staged.stat().st_size > 0
+        proc.send_signal(signal.SIGKILL if how == "kill" else signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    finals = sorted(p.name for p in out.iterdir() if not p.name.startswith("."))
+    assert finals == []  # no dataset.csv, scaler.json or report.json
+    assert "wrote" not in stdout  # the run never reached its summary
+    if how == "kill":
+        assert proc.returncode == -signal.SIGKILL
+        assert staged.exists()  # killed mid-run: its staged table is still there, hidden
+    else:
+        assert proc.returncode == 130
+        assert stderr.strip() == "aisra-extract: interrupted; nothing written under a final name"
+        assert list(out.iterdir()) == []  # the staging was cleaned up too

@@ -2,14 +2,26 @@
 
 from __future__ import annotations
 
+import math
+from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
 import pytest
 import yaml
 
+from aisra.control import ControlConfig
 from aisra.errors import AisraError
-from ros_nodes.params import DEFAULTS, DESCRIPTIONS, read_settings
+from ros_nodes.params import (
+    DEFAULTS,
+    DESCRIPTIONS,
+    INT64_MAX,
+    TABLE,
+    ParamSpec,
+    control_parameters,
+    live_parameters,
+    read_settings,
+)
 
 
 def test_config_yaml_lists_every_parameter_with_its_default(config_yaml: Path) -> None:
@@ -49,3 +61,70 @@ def test_bad_settings_name_the_parameter(
 ) -> None:
     with pytest.raises(AisraError, match=says):
         read_settings(settings(**changes), overrides)
+
+
+def _accepted(name: str, value: Any) -> bool:
+    try:
+        read_settings(settings(**{name: value}))
+    except AisraError:
+        return False
+    return True
+
+
+@pytest.mark.parametrize("spec", [p for p in TABLE if p.limits is not None], ids=lambda p: p.name)
+def test_declared_ranges_are_the_checks_bounds(spec: ParamSpec) -> None:
+    """rclpy refuses outside a declared range first: the checks must refuse there too (so the
+    range only describes them), and accept its finite ends unless the check is strict (> 0)."""
+    assert spec.limits is not None
+    low, high = spec.limits
+    integer = isinstance(spec.default, int)
+    below = low - 1 if integer else math.nextafter(low, -math.inf)
+    assert not _accepted(spec.name, below)
+    if high not in (math.inf, INT64_MAX):
+        assert not _accepted(spec.name, math.nextafter(high, math.inf))
+        assert _accepted(spec.name, high)
+    assert _accepted(spec.name, low) == (spec.name not in STRICTLY_POSITIVE)
+    assert _accepted(spec.name, spec.default)
+
+
+STRICTLY_POSITIVE = {"scan_timeout", "diagnostics_period"}
+
+
+def test_only_start_up_settings_are_read_only() -> None:
+    read_only = {p.name for p in TABLE if p.read_only}
+    assert read_only == set(DEFAULTS) - set(live_parameters())
+    control = {f.name for f in fields(ControlConfig) if f.name != "velocities"}
+    assert control <= set(live_parameters())  # every controller setting can change at run time
+    assert read_only.isdisjoint(control)
+
+
+def test_control_parameters_come_from_the_table() -> None:
+    config = ControlConfig(
+        stop_distance=0.3,
+        smoothing=3,
+        low_confidence="hold",
+        max_linear=1,
+        velocities={"left": (0, 1)},
+    )
+    params = control_parameters(config)
+    control = {f.name for f in fields(ControlConfig) if f.name != "velocities"}
+    assert set(params) == control | {"velocities.left"}
+    for name in control:  # typed as the node declares them (a double stays a double)
+        assert type(params[name]) is type(DEFAULTS[name]), name
+    assert params["max_linear"] == 1.0 and params["velocities.left"] == [0.0, 1.0]
+    # read back as the node reads its parameters, it is the same controller
+    overrides = {"left": params.pop("velocities.left")}
+    assert read_settings(settings(**params), overrides).control == config
+
+
+def test_control_parameters_refuse_a_bad_config() -> None:
+    with pytest.raises(AisraError, match="min_confidence"):
+        control_parameters(ControlConfig(min_confidence=1.5))
+
+
+def test_config_yaml_comments_are_the_table(config_yaml: Path) -> None:
+    lines = config_yaml.read_text().splitlines()
+    for spec in TABLE:
+        at = next(i for i, line in enumerate(lines) if line.strip().startswith(f"{spec.name}:"))
+        marker = " (read-only)" if spec.read_only else ""
+        assert lines[at - 1].strip() == f"# {spec.description}{marker}", spec.name

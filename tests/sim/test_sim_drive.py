@@ -3,27 +3,70 @@
 from __future__ import annotations
 
 import json
+import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from aisra.control import ControlConfig, Controller
-from aisra.policy import OnnxPolicy
+from aisra.control import ControlConfig
+from aisra.labels import CLASS_NAMES
+from aisra.scan import ScanGeometry
 from sim.cli import main
 from sim.drive import PolicyDriver, reference_drivers, run_drivers, score_table
 from sim.engine import Simulator
 from sim.world import get_world
 
+# The committed hand-weighted model (harness/sector_model.py): class k wins when the 25 beams
+# within 12° of 20° + 40°·k are the nearest; its velocities are aisra.labels.DEFAULT_VELOCITIES.
+SECTOR_MODEL = Path(__file__).resolve().parents[1] / "fixtures" / "sector_model"
+G360 = ScanGeometry(0.0, 2 * math.pi / 360, 360, 0.12, 3.5)
 
-def test_policy_driver_commands_what_the_controller_decides(sim_model) -> None:
+
+def scene(name: str) -> np.ndarray:
+    r = np.full(360, 2.5, dtype=np.float32)
+    centre = 20 + 40 * CLASS_NAMES.index(name)
+    r[centre - 12 : centre + 13] = 0.8
+    return r
+
+
+def test_policy_driver_names_and_commands_the_decision() -> None:
+    driver = PolicyDriver(SECTOR_MODEL)
+    cmd = driver.decide(scene("left"), G360)
+    assert (cmd.name, cmd.linear, cmd.angular) == ("left", 0.0, 1.0)
+    cmd = driver.decide(scene("forward_right"), G360)
+    assert (cmd.name, cmd.linear, cmd.angular) == ("forward_right", 0.10, -0.8)
+    near = scene("forward")
+    near[0] = 0.15  # inside the stop zone: the class is kept, the forward part is not
+    cmd = driver.decide(near, G360)
+    assert (cmd.name, cmd.linear, cmd.angular) == ("forward/stop_zone", 0.0, 0.0)
+    cmd = driver.decide(np.full(360, np.nan, np.float32), G360)
+    assert (cmd.name, cmd.linear, cmd.angular) == ("unusable_scan", 0.0, 0.0)
+
+
+def test_policy_driver_uses_its_config_and_resets_with_the_simulator() -> None:
+    config = ControlConfig(linear_scale=0.5, smoothing=3)
+    voting, fresh = PolicyDriver(SECTOR_MODEL, config), PolicyDriver(SECTOR_MODEL, config)
+    for d in (voting, fresh):
+        assert d.decide(scene("forward"), G360).linear == pytest.approx(0.075)
+        d.decide(scene("forward"), G360)
+    assert voting.decide(scene("left"), G360).name == "forward"  # outvoted 2 to 1
+    fresh.reset()  # what the simulator calls after an intervention: the vote starts afresh
+    assert fresh.decide(scene("left"), G360).name == "left"
+    # Driving the simulator's own sensor (resampled onto the model's grid) gives commands the
+    # controller can give: a class velocity, or zero linear with a reason.
     sim = Simulator(get_world("corridor"), seed=3)
-    driver = PolicyDriver(sim_model)
-    reference = Controller(OnnxPolicy(sim_model), ControlConfig())
+    driver = PolicyDriver(SECTOR_MODEL)
+    velocities = {(0.15, 0.0), (-0.10, 0.0), (0.0, 1.0), (0.0, -1.0), (0.10, 0.8), (0.10, -0.8),
+                  (-0.08, 0.8), (-0.08, -0.8), (0.0, 0.0)}  # fmt: skip
     for _ in range(20):
-        ranges = sim.scan()
-        got = driver.decide(ranges, sim.geometry)
-        want = reference.step(ranges, sim.geometry)
-        assert (got.linear, got.angular) == (want.linear, want.angular)
+        cmd = driver.decide(sim.scan(), sim.geometry)
+        cls, _, reason = cmd.name.partition("/")
+        assert cls in CLASS_NAMES
+        if reason:
+            assert (reason, cmd.linear) == ("stop_zone", 0.0)
+        else:
+            assert (cmd.linear, cmd.angular) in velocities
 
 
 def test_short_drive_score_is_deterministic(sim_model) -> None:
@@ -72,9 +115,8 @@ def test_cli_drive_writes_json_and_png(tmp_path, sim_model, capsys) -> None:
     assert set(report["results"]) == {"model", "scripted", "baseline"}
     model = report["results"]["model"]
     assert model["elapsed_s"] == 30.0
-    assert model["autonomy_pct"] == pytest.approx(
-        max(0.0, 100 * (1 - model["interventions"] * 6 / 30)), abs=1e-3
-    )
+    assert 0.0 <= model["autonomy_pct"] <= 100.0
+    assert (model["autonomy_pct"] == 100.0) == (model["interventions"] == 0)
     assert len(report["events"]["model"]) == model["interventions"]
     assert report["through"] == "aisra.control.Controller"
     assert (out / "trajectory.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

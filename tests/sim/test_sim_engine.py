@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from sim.driver import Command
-from sim.engine import COLLISION, STUCK, SimConfig, Simulator
+from sim.engine import COLLISION, STUCK, Episode, Event, SimConfig, Simulator
 from sim.robot import Pose, RobotConfig, clip_command, integrate
 from sim.world import World
 
@@ -60,10 +60,58 @@ def test_driving_into_a_wall_is_a_collision_and_an_intervention() -> None:
     assert len(ep.segments) == 1 + ep.interventions
     for e in ep.events:  # where it hit is within a radius of a wall
         assert min(e.x - 0.05, 4.95 - e.x, e.y - 0.05, 4.95 - e.y) < 0.105
+    # Straight on at 0.22 m/s whenever it is not standing after a pick-up: speed × moving time.
+    assert ep.time_turning_in_place == 0.0
+    assert ep.distance == pytest.approx(0.22 * (120.0 - ep.time_stopped), rel=1e-9)
+    assert ep.score()["autonomy_pct"] < 100.0
+
+
+def test_driving_straight_covers_speed_times_time() -> None:
+    # Put down at least 1 m from any wall, 0.1 m/s for 5 s: 0.5 m along the heading, no event.
+    sim = Simulator(open_world(), SimConfig(reset_clearance=1.0), seed=6)
+    ep = sim.run(Constant(0.1, 0.0), 5.0)
+    assert ep.interventions == 0 and ep.time_stopped == 0.0
+    assert ep.distance == pytest.approx(0.5, rel=1e-9)
+    t0, x0, y0, yaw0 = ep.trajectory[0]
+    assert t0 == 0.0
+    end = sim.pose
+    assert (end.x, end.y, end.yaw) == pytest.approx(
+        (x0 + 0.5 * math.cos(yaw0), y0 + 0.5 * math.sin(yaw0), yaw0)
+    )
     s = ep.score()
-    assert s["autonomy_pct"] == pytest.approx(100 * (1 - ep.interventions * 6 / 120), abs=1e-3)
-    assert s["collisions_per_km"] == pytest.approx(ep.collisions / (ep.distance / 1000), rel=1e-3)
-    assert s["mean_speed_mps"] == pytest.approx(ep.distance / 120, rel=1e-3)
+    assert (s["autonomy_pct"], s["mean_speed_mps"], s["distance_m"]) == (100.0, 0.1, 0.5)
+    assert s["collisions_per_km"] == 0.0
+
+
+def episode(events: list[str], distance: float, elapsed: float = 120.0) -> Episode:
+    return Episode(
+        world="w",
+        driver="d",
+        seed=0,
+        elapsed=elapsed,
+        trajectory=np.zeros((0, 4)),
+        segments=[0],
+        events=[Event(1.0, 0.0, 0.0, kind) for kind in events],
+        distance=distance,
+        time_stopped=10.0,
+        time_turning_in_place=5.0,
+        classes={"forward": 2, "left": 1},
+    )
+
+
+def test_score_of_a_known_episode() -> None:
+    # 3 collisions and 1 stuck in 120 s over 24 m: each intervention costs 6 s of autonomy.
+    s = episode([COLLISION, STUCK, COLLISION, COLLISION], distance=24.0).score()
+    assert (s["interventions"], s["collisions"], s["stuck"]) == (4, 3, 1)
+    assert s["autonomy_pct"] == pytest.approx(80.0)  # 1 − 24 s / 120 s
+    assert s["collisions_per_km"] == pytest.approx(125.0)  # 3 per 0.024 km
+    assert s["mean_speed_mps"] == pytest.approx(0.2)
+    assert (s["elapsed_s"], s["time_stopped_s"], s["time_turning_in_place_s"]) == (120, 10, 5)
+    assert s["commands"] == {"forward": 2, "left": 1}
+    # 25 interventions would cost 150 s of 120: autonomy floors at 0, never negative.
+    assert episode([COLLISION] * 25, distance=24.0).score()["autonomy_pct"] == 0.0
+    assert episode([], distance=0.0).score()["autonomy_pct"] == 100.0
+    assert episode([], distance=0.0).score()["collisions_per_km"] is None  # no distance
 
 
 def test_turning_on_the_spot_is_stuck_and_counted() -> None:

@@ -20,6 +20,11 @@ def test_ros_closed_loop_matches_the_in_process_controller(sim_model) -> None:
     with RosNodeDriver(sim_model) as ros:
         (over_dds,) = run_drivers(world, [ros], minutes=0.25, seed=6)
         assert ros.scans == 75  # one request per scan, each answered
+        # The node's own watchdog (0.5 s) ran all along, in simulated time, and never tripped.
+        assert ros.client is not None
+        got = ros.client.get_parameters(["use_sim_time", "scan_timeout"])
+        assert got == {"use_sim_time": True, "scan_timeout": 0.5}
+        assert ros.node.count_lines("watchdog: no scan") == 0
     (local,) = run_drivers(world, [PolicyDriver(sim_model)], minutes=0.25, seed=6)
     np.testing.assert_array_equal(over_dds.trajectory, local.trajectory)
     assert over_dds.score()["distance_m"] == local.score()["distance_m"]

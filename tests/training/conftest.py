@@ -3,22 +3,21 @@
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 import pytest
-from sklearn.preprocessing import MinMaxScaler
 
-from data_tools.scaler import scaler_to_dict
+from aisra.scan import RANGE_MAX
+from data_tools.dataset_format import table_part, write_dataset
+from data_tools.scaler import fit_scaler
 from harness.synthetic import labeled_scans
 
 MakeDataset = Callable[..., Path]
 
 
-def write_dataset(
+def write_synthetic_dataset(
     folder: Path,
     n: int = 240,
     beams: int = 24,
@@ -28,38 +27,36 @@ def write_dataset(
     test_fraction: float = 0.25,
     block_rows: int = 10,
 ) -> Path:
-    """Write ``dataset.{csv,parquet}``, ``scaler.json``, ``report.json`` to ``folder``."""
-    folder.mkdir(parents=True, exist_ok=True)
+    """Write a synthetic dataset to ``folder`` through the extractor's own writer.
+
+    The table, ``scaler.json`` and ``report.json`` come from
+    :func:`data_tools.dataset_format.write_dataset` and :func:`data_tools.scaler.fit_scaler`,
+    exactly as ``aisra-extract bag`` writes them, so these fixtures cannot drift from the format.
+    """
     x, labels = labeled_scans(n, beams, classes, seed)
     rng = np.random.default_rng(seed + 1)
-    split = np.where(rng.random(n) < test_fraction, "test", "train")
+    is_test = rng.random(n) < test_fraction
     for c in classes:  # each class in both splits
         rows = np.flatnonzero(labels == c)
         if len(rows) >= 2:
-            split[rows[0]], split[rows[1]] = "train", "test"
-    df = pd.DataFrame({"stamp_ns": np.arange(n, dtype=np.int64) * 200_000_000})
-    df["bag"] = "synthetic.bag"
-    df["block"] = np.arange(n, dtype=np.int64) // block_rows
-    ranges = pd.DataFrame(x, columns=[f"range_{i}" for i in range(beams)])
-    df = pd.concat([df, ranges], axis=1)
-    df["label"] = labels
-    df["split"] = split
-    if fmt == "parquet":
-        df.to_parquet(folder / "dataset.parquet", index=False)
-    else:
-        df.to_csv(folder / "dataset.csv", index=False)
-    scaler = MinMaxScaler().fit(x[split == "train"])
-    (folder / "scaler.json").write_text(json.dumps(scaler_to_dict(scaler)))
-    present = [c for c in classes if (labels == c).any()]
-    report = {
-        "preprocessing": {"beams": beams, "invalid_value": "range_max"},
-        "classes": present,
-        "counts": {
-            s: {c: int(((labels == c) & (split == s)).sum()) for c in present}
-            for s in ("train", "test")
-        },
-    }
-    (folder / "report.json").write_text(json.dumps(report))
+            is_test[rows[0]], is_test[rows[1]] = False, True
+    part = table_part(
+        stamp_ns=np.arange(n, dtype=np.int64) * 200_000_000,
+        bag="synthetic.bag",
+        block=np.arange(n, dtype=np.int64) // block_rows,
+        ranges=x,
+        label=labels,
+        is_test=is_test,
+    )
+    folder.mkdir(parents=True, exist_ok=True)
+    write_dataset(
+        folder,
+        [part],
+        fmt,  # type: ignore[arg-type]
+        fit_scaler([x[~is_test]]),
+        invalid_value=RANGE_MAX,
+        details={"synthetic": {"seed": seed}},
+    )
     return folder
 
 
@@ -72,7 +69,7 @@ def make_dataset(tmp_path: Path) -> MakeDataset:
     counter = iter(range(1000))
 
     def make(**kwargs: object) -> Path:
-        return write_dataset(tmp_path / f"ds{next(counter)}", **kwargs)  # type: ignore[arg-type]
+        return write_synthetic_dataset(tmp_path / f"ds{next(counter)}", **kwargs)  # type: ignore[arg-type]
 
     return make
 

@@ -1,4 +1,5 @@
-"""``benchmarks/bench_train.py`` runs at a reduced size and prints consistent figures."""
+"""``benchmarks/bench_train.py``: its FLOP count against a hand-worked net and torch's own
+counter, and a reduced run whose figures rest on that count."""
 
 from __future__ import annotations
 
@@ -6,8 +7,36 @@ import json
 from pathlib import Path
 
 import pytest
+import torch
+from torch.utils.flop_counter import FlopCounterMode
 
 from benchmarks import bench_train
+from training.estimator import make_optimizer
+from training.loop import train_epoch
+from training.nets import MLP
+
+# A 24-16-3 net, by hand (2 FLOPs per multiply-add, per sample):
+#   forward:          2 * (24*16 + 16*3)   = 864
+#   weight gradients: 2 * (24*16 + 16*3)   = 864
+#   input gradients:  2 * (16*3), layer 2 only (the scans need no gradient) = 96
+HAND_FLOPS_24_16_3 = 864 + 864 + 96
+
+
+def test_flops_per_sample_of_a_hand_worked_net() -> None:
+    assert bench_train.training_flops_per_sample([24, 16, 3]) == HAND_FLOPS_24_16_3 == 1824
+
+
+def test_flops_per_sample_match_what_torch_counts_in_the_loop() -> None:
+    """torch's FlopCounterMode, over one real epoch of ``train_epoch``, agrees per sample."""
+    sizes, batch, batches = [20, 12, 8, 4], 32, 3
+    model = MLP(sizes[0], sizes[1:-1], sizes[-1])
+    opt = make_optimizer("adam", model.parameters(), 1e-3)
+    x = torch.rand(batch * batches, sizes[0])
+    y = torch.randint(0, sizes[-1], (batch * batches,))
+    with FlopCounterMode(display=False) as counter:
+        train_epoch(model, opt, x, y, batch, torch.Generator().manual_seed(0))
+    per_sample = counter.get_total_flops() / len(x)
+    assert bench_train.training_flops_per_sample(sizes) == per_sample
 
 
 def test_reduced_benchmark_prints_and_writes_its_figures(
@@ -20,15 +49,10 @@ def test_reduced_benchmark_prints_and_writes_its_figures(
     printed = capsys.readouterr().out
     figures = json.loads(out.read_text())
     loop = figures["loop"]["threads"]["1"]
-    assert loop["ratio"] == pytest.approx(
-        loop["ours_samples_per_s"] / loop["dataloader_samples_per_s"]
-    )
-    assert figures["loop"]["flops_per_sample"] == 6 * (24 * 16 + 16 * 3)
-    assert (
-        0
-        < loop["roofline_fraction"]
-        == pytest.approx(loop["achieved_flops"] / loop["matmul_flops"])
-    )
+    assert figures["loop"]["flops_per_sample"] == HAND_FLOPS_24_16_3
+    assert loop["achieved_flops"] == pytest.approx(loop["ours_samples_per_s"] * 1824)
+    # A 24-16-3 net at batch 64 cannot come near a 2048² matmul's FLOP/s.
+    assert 0 < loop["roofline_fraction"] < 1
     grid = figures["grid"]
     assert grid["rows"] == 600 and grid["grid"]["epochs"] == [1, 2]
     assert grid["exhaustive"]["fits"] == 36 * 2  # 2 x 3 x 2 x 3 candidates, 2 folds

@@ -62,12 +62,18 @@ def test_train_exports_a_model_that_onnxruntime_reproduces(
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert len(report["history"]["loss"]) == 25 and len(report["history"]["val_loss"]) == 25
     assert report["onnx_parity"]["max_abs_diff"] <= 1e-5
-    # The summary shows the model beside the majority-class baseline.
+    # Macro-F1 recomputed from the confusion matrix: F1 = 2 tp / (2 tp + fp + fn) per class.
+    tp = np.diag(confusion)
+    fp, fn = confusion.sum(axis=0) - tp, confusion.sum(axis=1) - tp
+    assert test["macro_f1"] == pytest.approx(np.mean(2 * tp / (2 * tp + fp + fn)))
+    # The summary shows the model beside the majority-class baseline. Always answering the
+    # majority class m: precision p = share of m in the test split, recall 1, so F1(m) =
+    # 2p / (1 + p), and the other classes score 0.
     counts = np.bincount(ds.y[ds.train], minlength=3)
     majority = ["forward", "left", "right"][int(counts.argmax())]
     base_acc = (ds.y[ds.test] == counts.argmax()).mean()
     assert report["baseline"] == pytest.approx(
-        {"class": majority, "accuracy": base_acc, "macro_f1": report["baseline"]["macro_f1"]}
+        {"class": majority, "accuracy": base_acc, "macro_f1": 2 * base_acc / (1 + base_acc) / 3}
     )
     assert f"baseline: always {majority}" in stdout
     assert f"{base_acc:.4f}" in stdout and f"{test['accuracy']:.4f}" in stdout

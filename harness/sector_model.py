@@ -1,0 +1,173 @@
+"""A hand-weighted test model: no training, no torch, the same answer on every machine.
+
+The graph reads the class scenes of :mod:`harness.synthetic` by construction. Class ``k`` of
+:data:`aisra.labels.CLASS_NAMES` owns the canonical beams within
+:data:`harness.synthetic.OBSTACLE_HALF_WIDTH` (12°) of its bearing ``20° + 40°·k`` (25 beams on
+the 360-beam grid; the sectors do not overlap), and its logit is
+
+    logit_k = −GAIN · (mean range over class k's beams, in metres)
+
+so the class whose sector is nearest wins. A scene with a wall at ``d`` all round and one
+obstacle filling class ``k``'s sector at ``r`` gives ``p_k = 1 / (1 + 8·exp(−GAIN·(d − r)))``;
+two such obstacles give each about one half. The graph is what ``aisra-train`` exports, with the
+MLP replaced by one fixed linear layer: ``ranges · scale + min`` (the min-max scaler of
+:data:`SCALER_RANGE`), ``MatMul``, ``Add``, ``Softmax``.
+
+The artifact is committed under ``tests/fixtures/sector_model`` so that a robot-like
+environment (numpy and onnxruntime only) can run the safety layer's tests; regenerate it with
+``python -m harness.sector_model tests/fixtures/sector_model`` (needs the ``onnx`` package,
+imported lazily). The output is byte-for-byte deterministic: no timestamps, no versions.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import numpy.typing as npt
+
+from aisra.artifact import MODEL_JSON, MODEL_ONNX, ModelMeta, sha256_file
+from aisra.atomic import atomic_path, write_json
+from aisra.labels import CLASS_NAMES, DEFAULT_VELOCITIES
+from aisra.scan import RANGE_MAX, canonical_angles
+from data_tools.scaler import KIND
+from harness.synthetic import OBSTACLE_HALF_WIDTH, class_bearing
+
+GAIN = 4.0  # logit per metre of a sector's mean range
+SCALER_RANGE = (0.0, 3.5)  # m, mapped onto [0, 1] inside the graph (the LDS-01's span)
+BEAMS = 360
+OPSET = 17
+IR_VERSION = 8
+INPUT_NAME = "ranges"
+OUTPUT_NAME = "probabilities"
+FIXTURE = Path(__file__).resolve().parents[1] / "tests" / "fixtures" / "sector_model"
+
+
+def sector_beams(class_name: str, beams: int = BEAMS) -> npt.NDArray[np.intp]:
+    """Canonical beams within the obstacle half-width of ``class_name``'s bearing."""
+    d = canonical_angles(beams) - class_bearing(class_name)
+    off = np.abs(np.mod(d + math.pi, 2.0 * math.pi) - math.pi)
+    return np.flatnonzero(off <= OBSTACLE_HALF_WIDTH + 1e-9)
+
+
+def scaler_dict(beams: int = BEAMS) -> dict[str, object]:
+    """The min-max scaler of :data:`SCALER_RANGE` in ``model.json``'s layout."""
+    lo, hi = SCALER_RANGE
+    scale = 1.0 / (hi - lo)
+    return {
+        "kind": KIND,
+        "feature_range": [0.0, 1.0],
+        "n_samples_seen": 2,
+        "data_min": [lo] * beams,
+        "data_max": [hi] * beams,
+        "scale": [scale] * beams,
+        "min": [-lo * scale] * beams,
+    }
+
+
+def sector_weights(
+    classes: Sequence[str] = CLASS_NAMES, beams: int = BEAMS
+) -> npt.NDArray[np.float32]:
+    """``(beams, classes)`` weights on *scaled* ranges: −GAIN × mean sector range in metres."""
+    lo, hi = SCALER_RANGE
+    w = np.zeros((beams, len(classes)), dtype=np.float64)
+    for k, name in enumerate(classes):
+        idx = sector_beams(name, beams)
+        w[idx, k] = -GAIN * (hi - lo) / len(idx)
+    return w.astype(np.float32)
+
+
+def onnx_bytes(classes: Sequence[str] = CLASS_NAMES, beams: int = BEAMS) -> bytes:
+    """The serialised graph: float32 ``[batch, beams]`` → ``[batch, classes]`` probabilities."""
+    import onnx
+    from onnx import TensorProto, helper, numpy_helper
+
+    lo, hi = SCALER_RANGE
+    scale = np.full(beams, 1.0 / (hi - lo), dtype=np.float32)
+    offset = np.full(beams, -lo / (hi - lo), dtype=np.float32)
+    bias = np.zeros(len(classes), dtype=np.float32)
+    inits = [
+        numpy_helper.from_array(scale, "scale"),
+        numpy_helper.from_array(offset, "offset"),
+        numpy_helper.from_array(sector_weights(classes, beams), "weight"),
+        numpy_helper.from_array(bias, "bias"),
+    ]
+    nodes = [
+        helper.make_node("Mul", [INPUT_NAME, "scale"], ["scaled"], name="scale"),
+        helper.make_node("Add", ["scaled", "offset"], ["shifted"], name="offset"),
+        helper.make_node("MatMul", ["shifted", "weight"], ["product"], name="linear"),
+        helper.make_node("Add", ["product", "bias"], ["logits"], name="bias"),
+        helper.make_node("Softmax", ["logits"], [OUTPUT_NAME], name="softmax", axis=-1),
+    ]
+    graph = helper.make_graph(
+        nodes,
+        "sector_model",
+        [helper.make_tensor_value_info(INPUT_NAME, TensorProto.FLOAT, ["batch", beams])],
+        [helper.make_tensor_value_info(OUTPUT_NAME, TensorProto.FLOAT, ["batch", len(classes)])],
+        inits,
+    )
+    model = helper.make_model(
+        graph,
+        opset_imports=[helper.make_opsetid("", OPSET)],
+        producer_name="harness.sector_model",
+        ir_version=IR_VERSION,
+    )
+    onnx.checker.check_model(model)
+    data: bytes = model.SerializeToString(deterministic=True)
+    return data
+
+
+def write_sector_model(
+    out_dir: Path | str, classes: Sequence[str] = CLASS_NAMES, beams: int = BEAMS
+) -> ModelMeta:
+    """Write ``model.onnx`` and ``model.json`` to ``out_dir`` (created if need be)."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    data = onnx_bytes(classes, beams)
+    with atomic_path(out / MODEL_ONNX) as tmp:
+        tmp.write_bytes(data)
+        meta = ModelMeta(
+            classes=list(classes),
+            beams=beams,
+            invalid_value=RANGE_MAX,
+            scaler=scaler_dict(beams),
+            velocities={c: [float(v) for v in DEFAULT_VELOCITIES[c]] for c in classes},
+            onnx_sha256=sha256_file(tmp),
+            training={
+                "hand_weighted": True,
+                "generator": "harness/sector_model.py",
+                "gain_per_m": GAIN,
+                "sector_half_width_deg": round(math.degrees(OBSTACLE_HALF_WIDTH), 6),
+            },
+        )
+        meta.validate(out / MODEL_JSON)
+        write_json(out / MODEL_JSON, meta.to_dict())
+    return meta
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
+    parser.add_argument("out_dir", nargs="?", type=Path, default=FIXTURE)
+    args = parser.parse_args(argv)
+    write_sector_model(args.out_dir)
+    print(args.out_dir)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
+
+
+__all__ = [
+    "FIXTURE",
+    "GAIN",
+    "SCALER_RANGE",
+    "onnx_bytes",
+    "scaler_dict",
+    "sector_beams",
+    "sector_weights",
+    "write_sector_model",
+]
