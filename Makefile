@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 ROS_EXTRA ?= ,ros
 
-.PHONY: demo test lint typecheck pytest bench clean venv
+.PHONY: demo test lint typecheck pytest bench clean venv robot-test robot-wheels
 
 venv: $(STAMP)
 
@@ -31,10 +31,21 @@ pytest: $(STAMP)
 
 test: lint typecheck pytest
 
+# The robot's install in venvs holding only numpy, onnxruntime and ROS from pip (made under
+# .venv-robot/ by scripts/robot_env.py): colcon build, the installed node driven over DDS, and
+# the node's own tests. `make test` runs the same through tests/robot/test_robot_envs.py.
+ROBOT_ENVS ?= jazzy-3.10 kilted-3.12
+robot-test:
+	set -e; for e in $(ROBOT_ENVS); do \
+	  $(PYTHON) scripts/robot_env.py test --distro $${e%-*} --python $${e#*-} -q; done
+
+robot-wheels:  # every robot-side pip dependency has aarch64 wheels (see docs/node.md)
+	$(PYTHON) scripts/robot_env.py wheels
+
 bench: $(STAMP)  # each prints its figures; see README for the full-size runs
 	$(BIN)/python benchmarks/bench_extract.py
 	$(BIN)/python benchmarks/bench_train.py --grid-epoch-scale 0.05
 	$(BIN)/aisra-bench -o bench_out --ros
 
 clean:
-	rm -rf $(VENV) demo_out .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) .venv-robot demo_out .pytest_cache .mypy_cache .ruff_cache

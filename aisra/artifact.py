@@ -12,10 +12,11 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from aisra.atomic import Staging, write_json
 from aisra.errors import ModelError, ScanError
 from aisra.labels import CLASS_NAMES
 from aisra.scan import InvalidValue, check_invalid_value
@@ -43,11 +44,17 @@ class ModelMeta:
     dataset_sha256: str | None = None
     versions: dict[str, str] = field(default_factory=dict)
     created: str | None = None
+    # The model's kind (MODEL_KINDS; absent in older files: "mlp") and, for a model with
+    # memory, its state: see STATE_FIELDS and aisra.policy.
+    kind: str = "mlp"
+    state: dict[str, Any] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
         # Put the fields a reader looks for first.
-        order = ["schema_version", "classes", "beams", "angle_convention", "invalid_value"]
+        order = ["schema_version", "kind", "classes", "beams", "angle_convention", "invalid_value"]
+        if d["state"] is None:  # a memoryless model has no state to describe
+            del d["state"]
         return {k: d[k] for k in order} | {k: v for k, v in d.items() if k not in order}
 
     @classmethod
@@ -72,6 +79,7 @@ class ModelMeta:
         return meta
 
     def validate(self, path: Path | str = MODEL_JSON) -> None:
+        check_kind(self.kind, self.state, path)
         if not self.classes or any(c not in CLASS_NAMES for c in self.classes):
             raise ModelError(f"classes {self.classes!r} are not drive classes", path)
         if len(set(self.classes)) != len(self.classes):
@@ -92,12 +100,68 @@ class ModelMeta:
                 raise ModelError(f"velocity for class {name!r} must be [linear, angular]", path)
 
 
+# The model kinds this AISRA can drive. A stateful kind's model.onnx takes ``ranges [1, beams]``
+# and its state, and returns the probabilities and the new state (see aisra.policy).
+MODEL_KINDS: tuple[str, ...] = ("mlp", "history", "esn")
+STATEFUL_KINDS: tuple[str, ...] = ("history", "esn")
+# model.json "state": the graph's state input/output names, the state's shape, how it starts
+# ("zeros"; "repeat_scan": the first scan after a reset, repeated) and the stamp gap in seconds
+# beyond which the state is reset.
+STATE_FIELDS = ("input", "output", "shape", "init", "reset_gap")
+STATE_INITS = ("zeros", "repeat_scan")
+
+
+def check_kind(kind: Any, state: Any, path: Path | str = MODEL_JSON) -> None:
+    """Refuse a kind this AISRA does not know, and a stateful kind without a usable state."""
+    if kind not in MODEL_KINDS:
+        raise ModelError(
+            f"model kind {kind!r} is not one this AISRA knows ({', '.join(MODEL_KINDS)}); "
+            "it needs a newer AISRA",
+            path,
+        )
+    if kind not in STATEFUL_KINDS:
+        if state is not None:
+            raise ModelError(f"a {kind!r} model has no state, but model.json gives one", path)
+        return
+    if not isinstance(state, dict) or any(k not in state for k in STATE_FIELDS):
+        raise ModelError(f"a {kind!r} model needs a state with {', '.join(STATE_FIELDS)}", path)
+    shape = state["shape"]
+    if (
+        not isinstance(shape, list)
+        or not shape
+        or shape[0] != 1
+        or not all(isinstance(d, int) and not isinstance(d, bool) and d > 0 for d in shape)
+    ):
+        raise ModelError(f"state shape must be [1, …] positive integers, got {shape!r}", path)
+    if state["init"] not in STATE_INITS:
+        raise ModelError(f"state init must be one of {', '.join(STATE_INITS)}", path)
+    gap = state["reset_gap"]
+    if not (isinstance(gap, int | float) and math.isfinite(gap) and gap > 0):
+        raise ModelError(f"state reset_gap must be a positive number of seconds, got {gap!r}", path)
+
+
 def sha256_file(path: Path | str) -> str:
     h = hashlib.sha256()
     with open(path, "rb") as f:
         for chunk in iter(lambda: f.read(1 << 20), b""):
             h.update(chunk)
     return h.hexdigest()
+
+
+def write_artifact(model_dir: Path | str, onnx_data: bytes, meta: ModelMeta) -> ModelMeta:
+    """Write ``model.onnx`` and ``model.json`` to ``model_dir``: both appear together or neither.
+
+    ``meta.onnx_sha256`` is set from ``onnx_data``; the meta is validated before anything is
+    written. Returns the meta as written.
+    """
+    out = Path(model_dir)
+    meta = replace(meta, onnx_sha256=hashlib.sha256(onnx_data).hexdigest())
+    meta.validate(out / MODEL_JSON)
+    with Staging() as staging:
+        staging.path(out / MODEL_ONNX).write_bytes(onnx_data)
+        write_json(staging.path(out / MODEL_JSON), meta.to_dict())
+        staging.commit()
+    return meta
 
 
 def read_meta(model_dir: Path | str) -> ModelMeta:

@@ -20,6 +20,12 @@ Per scan (:meth:`Controller.step`):
    ``stop_half_angle`` of straight ahead is nearer than ``stop_distance``, forward motion is
    suppressed (linear ≤ 0), reason :data:`STOP_ZONE`. Backing away and turning stay allowed.
 
+"Straight ahead" is the geometry's angle 0: pass a geometry in the robot's base frame
+(:meth:`aisra.mounting.Mounting.geometry`) and both the model input and the stop zone are the
+robot's, whatever way the laser faces. With a mounting offset in the geometry (its ray origin),
+the stop sector and ``stop_distance`` are measured from the base origin
+(:func:`aisra.mounting.nearest_ahead`).
+
 Angles are radians (REP 103): ``stop_half_angle`` defaults to ``math.radians(30)``.
 """
 
@@ -35,6 +41,7 @@ import numpy.typing as npt
 
 from aisra.errors import AisraError, ScanError
 from aisra.labels import BURGER_MAX_ANGULAR, BURGER_MAX_LINEAR, CLASS_NAMES
+from aisra.mounting import nearest_ahead
 from aisra.scan import TWO_PI, ScanGeometry, valid_returns
 
 if TYPE_CHECKING:
@@ -174,11 +181,25 @@ class Controller:
         self._filled = 0
         self._next = 0
         self._last = (0.0, 0.0)
+        # A model with memory (aisra.policy.StepState): its state starts afresh here (node
+        # start), on reset() (watchdog, re-enable) and when the scan stamps jump.
+        self._stateful = bool(getattr(policy, "stateful", False))
+        self._last_stamp: float | None = None
+        self.state_resets = 0
+        if self._stateful:
+            policy.reset_state()
 
     # -- the per-scan path ------------------------------------------------------------------
 
-    def step(self, ranges: npt.ArrayLike, geometry: ScanGeometry) -> Decision:
-        """The command for one raw scan (``ranges`` as the sensor gave them, ``geometry`` its)."""
+    def step(
+        self, ranges: npt.ArrayLike, geometry: ScanGeometry, stamp: float | None = None
+    ) -> Decision:
+        """The command for one raw scan (``ranges`` as the sensor gave them, ``geometry`` its).
+
+        ``stamp`` (seconds, the scan's header stamp) lets a model with memory reset its state
+        when the stamps jump back or forward by more than the model's ``reset_gap``. An unusable
+        scan does not advance the state (nor its stamp).
+        """
         self.stats.scans += 1
         try:
             r = np.asarray(ranges, dtype=np.float32)
@@ -189,7 +210,11 @@ class Controller:
                 raise ScanError("every return of the scan is invalid")
         except (ScanError, ValueError, TypeError):
             return self._unusable()
-        probs = self.policy.predict_proba(pre.ranges)[0]
+        if self._stateful:
+            self._check_stamp(stamp)
+            probs = self.policy.step_proba(pre.ranges)
+        else:
+            probs = self.policy.predict_proba(pre.ranges)[0]
         if not np.isfinite(probs).all():
             return self._unusable()
         nearest = self._nearest_front(r, geometry)
@@ -242,6 +267,8 @@ class Controller:
         return cls  # unreachable
 
     def _nearest_front(self, ranges: npt.NDArray[np.float32], geometry: ScanGeometry) -> float:
+        if geometry.has_origin:  # a mounting offset: bearings and distances from the base
+            return nearest_ahead(ranges, geometry, self.config.stop_half_angle)
         front = self._masks.get(geometry)
         if front is None:
             front = self._front_mask(geometry)
@@ -282,10 +309,29 @@ class Controller:
     # -- the watchdog and the enable switch -------------------------------------------------
 
     def reset(self) -> None:
-        """Forget the vote window and the held command (counters stay)."""
+        """Forget the vote window, the held command and a stateful model's memory (counters
+        stay)."""
         self._filled = 0
         self._next = 0
         self._last = (0.0, 0.0)
+        if self._stateful:
+            self.reset_state()
+
+    def reset_state(self) -> None:
+        """Start a stateful model's memory afresh from the next scan."""
+        self.policy.reset_state()
+        self._last_stamp = None
+        self.state_resets += 1
+
+    def _check_stamp(self, stamp: float | None) -> None:
+        if stamp is None:
+            return
+        last, self._last_stamp = self._last_stamp, stamp
+        if last is not None:
+            gap = self.policy.state.reset_gap if self.policy.state is not None else math.inf
+            if not (-gap <= stamp - last <= gap):  # a jump either way (also NaN)
+                self.policy.reset_state()
+                self.state_resets += 1
 
     def stop(self, reason: str = STOPPED) -> Decision:
         """Reset and return a zero command (for the watchdog or when disengaged)."""

@@ -15,6 +15,15 @@ sensor is finer than the grid, each canonical beam takes the nearest valid retur
 beams that fall in its angular bin (the conservative choice for obstacle avoidance); when it is
 coarser, the nearest sensor beam within half a sensor increment. Canonical beams outside the
 sensor's field of view take the invalid value.
+
+A geometry may describe a scan already expressed in the robot's base frame
+(:meth:`aisra.mounting.Mounting.geometry`): a yaw or an upside-down mount only changes
+``angle_min`` and ``angle_increment``, so the resampling above serves it unchanged. A mounting
+offset is ``origin_x``/``origin_y``, where the rays start: then each valid return becomes a point
+in the base frame and its bearing and distance from the base origin are binned instead (the
+nearest per canonical bin; a return covers the bins within half its beam's width as seen from
+the base origin, so neither a coarser sensor nor the far side of the offset leaves gaps),
+distances capped at ``range_max``.
 """
 
 from __future__ import annotations
@@ -38,13 +47,20 @@ InvalidValue = float | str
 
 @dataclass(frozen=True)
 class ScanGeometry:
-    """The angular layout and range limits of a LaserScan (what stays fixed scan to scan)."""
+    """The angular layout and range limits of a LaserScan (what stays fixed scan to scan).
+
+    ``origin_x``/``origin_y`` (m) are where the rays start in the frame the angles are measured
+    in: 0 for a scan in its own frame, the laser's offset for a scan expressed in the robot's
+    base frame with the offset applied (see :mod:`aisra.mounting`).
+    """
 
     angle_min: float
     angle_increment: float
     count: int
     range_min: float
     range_max: float
+    origin_x: float = 0.0
+    origin_y: float = 0.0
 
     @classmethod
     def from_msg(cls, msg: object) -> ScanGeometry:
@@ -59,6 +75,11 @@ class ScanGeometry:
         )
 
     @property
+    def has_origin(self) -> bool:
+        """Whether the rays start away from the frame's origin (the offset is applied)."""
+        return self.origin_x != 0.0 or self.origin_y != 0.0
+
+    @property
     def angle_max(self) -> float:
         return self.angle_min + (self.count - 1) * self.angle_increment
 
@@ -69,7 +90,14 @@ class ScanGeometry:
 
     def check(self) -> None:
         """Raise :class:`ScanError` if the geometry cannot be resampled."""
-        values = (self.angle_min, self.angle_increment, self.range_min, self.range_max)
+        values = (
+            self.angle_min,
+            self.angle_increment,
+            self.range_min,
+            self.range_max,
+            self.origin_x,
+            self.origin_y,
+        )
         if not all(math.isfinite(v) for v in values):
             raise ScanError(f"scan geometry is not finite: {self}")
         if self.count <= 0:
@@ -155,8 +183,78 @@ class _Resampler:
         return Preprocessed(out, invalid)
 
 
+# A return's angular footprint seen from the base origin grows as range / distance; this caps it
+# (a return very near the base origin would otherwise cover half the circle).
+_FOOTPRINT_CAP = 4.0
+
+
+class _Reprojector:
+    """Returns → points → bearing and distance from the frame's origin, binned (an offset).
+
+    Each valid return covers the canonical bins within half its beam's angular width as seen
+    from the origin (``half_increment · range / distance``, at most :data:`_FOOTPRINT_CAP` times
+    the sensor's), so that neither a coarser sensor nor the sparser side of an offset laser
+    leaves gaps; a bin takes the nearest return covering it.
+    """
+
+    def __init__(self, geometry: ScanGeometry, beams: int) -> None:
+        geometry.check()
+        if beams <= 0:
+            raise ScanError(f"beams must be positive, got {beams}")
+        self.geometry = geometry
+        self.beams = beams
+        self.step = TWO_PI / beams
+        m = geometry.count
+        angles = geometry.angle_min + np.arange(m) * geometry.angle_increment
+        self.cos = np.cos(angles).astype(np.float32)
+        self.sin = np.sin(angles).astype(np.float32)
+        self.half_inc = 0.5 * abs(geometry.angle_increment) if m > 1 else 0.5 * self.step
+
+    def __call__(self, r: npt.NDArray[np.float32], invalid_value: float) -> Preprocessed:
+        g = self.geometry
+        valid = valid_returns(r, g)
+        px = r * self.cos
+        px += np.float32(g.origin_x)
+        py = r * self.sin
+        py += np.float32(g.origin_y)
+        dist = np.sqrt(px * px + py * py)
+        bearing = np.arctan2(py, px)  # (−π, π]
+        centre = np.rint(bearing * np.float32(1.0 / self.step))  # −beams/2 … beams/2
+        delta = centre * np.float32(self.step) - bearing  # |delta| ≤ step/2: no wrap needed
+        with np.errstate(divide="ignore", invalid="ignore"):
+            half = np.minimum(r / dist, np.float32(_FOOTPRINT_CAP))
+        half *= np.float32(self.half_inc * (1.0 + 1e-6))
+        half += np.float32(1e-9)
+        dist[~valid] = np.inf
+        np.minimum(dist, np.float32(g.range_max), out=dist)
+        half[~valid] = 0.0
+        # Each scan's row holds two turns of bins, so that a bin j away never needs wrapping:
+        # bin k of the row is canonical beam k mod beams.
+        beams = self.beams
+        n = 1 if r.ndim == 1 else len(r)
+        k = centre.astype(np.intp)
+        k += beams
+        if r.ndim == 2:
+            k += (np.arange(n) * (2 * beams))[:, None]
+        out = np.full(n * 2 * beams, np.inf, dtype=np.float32)
+        np.minimum.at(out, k.reshape(-1), dist.reshape(-1))
+        reach = int((float(half.max(initial=0.0)) + 0.5 * self.step) // self.step)
+        for j in range(1, min(reach, beams // 2 - 1) + 1):
+            for sj in (j, -j):
+                covered = np.abs(delta + np.float32(sj * self.step)) <= half
+                np.minimum.at(out, k[covered] + sj, dist[covered])
+        res = out.reshape(n, 2, beams).min(axis=1)
+        res[res == np.inf] = invalid_value
+        counts = g.count - np.count_nonzero(valid, axis=-1)
+        if r.ndim == 1:
+            return Preprocessed(res[0], np.asarray(counts, dtype=np.int64))
+        return Preprocessed(res, counts.astype(np.int64))
+
+
 @lru_cache(maxsize=64)
-def _resampler(geometry: ScanGeometry, beams: int) -> _Resampler:
+def _resampler(geometry: ScanGeometry, beams: int) -> _Resampler | _Reprojector:
+    if geometry.has_origin:
+        return _Reprojector(geometry, beams)
     return _Resampler(geometry, beams)
 
 

@@ -18,7 +18,7 @@ import numpy.typing as npt
 from rosbags.rosbag1 import Writer as Writer1
 from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer as Writer2
-from rosbags.typesys import Stores, get_typestore
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
 from aisra.errors import AisraError
@@ -31,6 +31,8 @@ JOY = "sensor_msgs/msg/Joy"
 TWIST = "geometry_msgs/msg/Twist"
 TWIST_STAMPED = "geometry_msgs/msg/TwistStamped"
 ODOMETRY = "nav_msgs/msg/Odometry"
+TF_MESSAGE = "tf2_msgs/msg/TFMessage"
+TF1_MESSAGE = "tf/msg/tfMessage"  # ROS 1's older type on /tf
 
 
 def format_for_path(path: Path | str) -> BagFormat:
@@ -72,6 +74,11 @@ class BagWriter:
         self._tmp = self._stage / self.path.name
         self.is_ros1 = self.format == "rosbag1"
         self.typestore = get_typestore(Stores.ROS1_NOETIC if self.is_ros1 else Stores.ROS2_JAZZY)
+        if self.is_ros1:  # Noetic's store lacks the TF messages; their definition is one line
+            for name in (TF_MESSAGE, TF1_MESSAGE):
+                self.typestore.register(
+                    get_types_from_msg("geometry_msgs/TransformStamped[] transforms", name)
+                )
         self._writer: Writer1 | Writer2
         if self.is_ros1:
             self._writer = Writer1(self._tmp)
@@ -202,6 +209,43 @@ class BagWriter:
             self.write(topic, TWIST_STAMPED, timestamp_ns, msg)
         else:
             self.write(topic, TWIST, timestamp_ns, twist)
+
+    def write_tf(
+        self,
+        topic: str,
+        timestamp_ns: int,
+        transforms: Sequence[tuple[str, str, Sequence[float], Sequence[float]]],
+        *,
+        msgtype: str = TF_MESSAGE,
+    ) -> None:
+        """One TF message: ``(parent, child, (x, y, z), (qx, qy, qz, qw))`` per transform, e.g.
+        on ``/tf_static`` (``msgtype`` ``tf/msg/tfMessage`` for a ROS 1 ``/tf`` of old)."""
+        ts = self.typestore
+        items = []
+        for parent, child, (x, y, z), (qx, qy, qz, qw) in transforms:
+            tr = _build(
+                ts,
+                "geometry_msgs/msg/Transform",
+                translation=self.vector3(float(x), float(y), float(z)),
+                rotation=_build(
+                    ts,
+                    "geometry_msgs/msg/Quaternion",
+                    x=float(qx),
+                    y=float(qy),
+                    z=float(qz),
+                    w=float(qw),
+                ),
+            )
+            items.append(
+                _build(
+                    ts,
+                    "geometry_msgs/msg/TransformStamped",
+                    header=self.header(timestamp_ns, parent),
+                    child_frame_id=child,
+                    transform=tr,
+                )
+            )
+        self.write(topic, msgtype, timestamp_ns, _build(ts, msgtype, transforms=items))
 
     def write_odom(
         self,

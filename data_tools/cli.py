@@ -74,6 +74,23 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--block-seconds", type=float, default=10.0)
     b.add_argument("--per-topic", action="store_true", help="also write scans and labels tables")
     b.add_argument("--format", choices=TABLE_FORMATS, default="csv")
+    m = b.add_argument_group(
+        "the laser's mounting",
+        "Scans are resampled in the robot's base frame. The mounting of each scan's frame_id comes "
+        "from the bag's static transforms (/tf_static, and /tf's constant ones); the --laser-* "
+        "options give it by hand (for every bag) instead. With neither, the scan frame is taken "
+        "as the base frame, and the summary says so.",
+    )
+    m.add_argument("--base-frame", default="base_link", help="the robot's frame (base_footprint…)")
+    m.add_argument("--laser-yaw", type=float, help="rad, the laser's yaw on the robot, CCW")
+    m.add_argument("--laser-x", type=float, help="m, the laser's offset ahead of the base origin")
+    m.add_argument("--laser-y", type=float, help="m, the laser's offset to the left")
+    m.add_argument("--laser-upside-down", action="store_true", help="the laser is upside down")
+    m.add_argument(
+        "--reproject",
+        action="store_true",
+        help="apply the mounting offset: bearings and distances from the base origin",
+    )
     b.add_argument(
         "--no-salvage",
         dest="salvage",
@@ -127,6 +144,12 @@ def cmd_bag(args: argparse.Namespace) -> int:
         per_topic=args.per_topic,
         format=args.format,
         salvage=args.salvage,
+        base_frame=args.base_frame,
+        laser_yaw=args.laser_yaw,
+        laser_x=args.laser_x,
+        laser_y=args.laser_y,
+        laser_upside_down=args.laser_upside_down,
+        reproject=args.reproject,
     )
     report = extract(list(args.bags), args.output, options, quiet=args.quiet)
     print(format_summary(report, args.output))

@@ -15,6 +15,7 @@ import pandas as pd
 from aisra.atomic import Staging
 from aisra.errors import AisraError, ScanError
 from aisra.labels import CLASS_INDEX, CLASS_NAMES, parse_classes
+from aisra.mounting import Mounting, MountingError
 from aisra.scan import DEFAULT_BEAMS, RANGE_MAX, InvalidValue, ScanGeometry, check_invalid_value
 from aisra.stamps import stamp_to_ns
 from data_tools import bagread
@@ -47,6 +48,7 @@ from data_tools.scaler import fit_scaler
 from data_tools.scans import ScanBlock, ScanCollector, compact_rows
 from data_tools.split import SPLIT_KINDS, SplitKind, block_ids, block_split, stratified_split
 from data_tools.tables import write_table
+from data_tools.tf import BagMountings, resolve
 
 StampSource = Literal["receive", "header"]
 OutputFormat = TableFormat
@@ -72,9 +74,32 @@ class ExtractOptions:
     per_topic: bool = False
     format: OutputFormat = "csv"
     salvage: bool = True  # read the readable part of a damaged bag, with a warning
+    # The laser's mounting: from the bag's static transforms, or by hand (radians, metres).
+    base_frame: str = "base_link"
+    laser_yaw: float | None = None
+    laser_x: float | None = None
+    laser_y: float | None = None
+    laser_upside_down: bool = False
+    reproject: bool = False  # apply the mounting offset (bearings and distances from the base)
+
+    def manual_mounting(self) -> Mounting | None:
+        """The ``--laser-*`` mounting, or None when none of those options was given."""
+        given = (self.laser_yaw, self.laser_x, self.laser_y)
+        if all(v is None for v in given) and not self.laser_upside_down:
+            return None
+        yaw, x, y = (0.0 if v is None else float(v) for v in given)
+        return Mounting(yaw, x, y, self.laser_upside_down)
 
     def check(self) -> None:
         self.labels.check()
+        if not self.base_frame.strip("/"):
+            raise AisraError("--base-frame must name the robot's frame, e.g. base_link")
+        try:
+            manual = self.manual_mounting()
+            if manual is not None:
+                manual.check()
+        except MountingError as e:
+            raise AisraError(f"--{e.message.replace('laser_', 'laser-', 1)}") from None
         if not (math.isfinite(self.tolerance) and self.tolerance >= 0):
             raise AisraError(f"--tolerance must be a number of seconds ≥ 0, got {self.tolerance}")
         if self.match not in MATCH_KINDS:
@@ -114,6 +139,7 @@ class BagData:
     messages: dict[str, int]
     duration_s: float
     damage: dict[str, Any] | None = None  # what was damaged and recovered (bagread salvage)
+    frames: dict[str, Any] = field(default_factory=dict)  # the scan frames and their mountings
 
 
 def read_bag(path: Path, name: str, options: ExtractOptions, quiet: bool) -> BagData:
@@ -135,8 +161,19 @@ def read_bag(path: Path, name: str, options: ExtractOptions, quiet: bool) -> Bag
                 path,
             )
         n_scans = sum(c.msgcount for c in scan_conns)
+        mountings = BagMountings(
+            reader,
+            path,
+            options.base_frame,
+            options.manual_mounting(),
+            _first_frame(reader, path, scan_conns),
+        )
         scans = ScanCollector(
-            max(n_scans, 1), beams=options.beams, invalid_value=options.invalid_value
+            max(n_scans, 1),
+            beams=options.beams,
+            invalid_value=options.invalid_value,
+            mounting_for=mountings,
+            reproject=options.reproject,
         )
         labels = LabelCollector(lo, path, sum(c.msgcount for c in label_conns))
         scan_ids = {c.id for c in scan_conns}
@@ -159,8 +196,83 @@ def read_bag(path: Path, name: str, options: ExtractOptions, quiet: bool) -> Bag
     block = scans.finish()
     messages = {options.scan_topic: len(block.stamps) + block.unusable, lo.topic_name: labels.n}
     return BagData(
-        path, name, block, labels.frame(), messages, duration, damage.as_dict() if damage else None
+        path,
+        name,
+        block,
+        labels.frame(),
+        messages,
+        duration,
+        damage.as_dict() if damage else None,
+        _frames_report(mountings, block, options),
     )
+
+
+def _first_frame(reader: Any, path: Path, scan_conns: list[Any]) -> str | None:
+    """The ``frame_id`` of the bag's first scan (None without scans)."""
+    messages = bagread.read_messages(reader, path, scan_conns)
+    first = next(messages, None)
+    close = getattr(messages, "close", None)
+    if close is not None:
+        close()  # let the reader go back to the start for the main pass
+    return None if first is None else str(first[2].header.frame_id)
+
+
+def _frames_report(
+    mountings: BagMountings, block: ScanBlock, options: ExtractOptions
+) -> dict[str, Any]:
+    """``report.json``'s per-bag ``frames``: each scan frame, its mounting and where it came
+    from, and what the bag's static transforms hold."""
+    scan_frames = []
+    for frame, n in block.frames.most_common():
+        r = mountings.get(frame)
+        entry = r.as_dict() | {
+            "scans": n,
+            "offset_applied": options.reproject and r.mounting.has_offset,
+        }
+        if r.source == "options":
+            try:
+                own = resolve(mountings.transforms, mountings.base_frame, frame)
+            except AisraError:
+                own = None
+            entry["bag_transform"] = None if own is None else own.as_dict()
+        scan_frames.append(entry)
+    t = mountings.transforms
+    return {
+        "base_frame": mountings.base_frame,
+        "scan_frames": scan_frames,
+        "static_frames": t.frames,
+        "static_conflicts": list(t.conflicts),
+        "tf_constants_read": t.tf_read,
+    }
+
+
+def _frame_details(bags: list[BagData], options: ExtractOptions) -> dict[str, Any]:
+    """``report.json``'s ``frame``: the grid is in the base frame; the mountings seen."""
+    seen: dict[tuple[Any, ...], dict[str, Any]] = {}
+    for b in bags:
+        for f in b.frames.get("scan_frames", []):
+            m = f["mounting"]
+            key = (f["frame_id"], m["yaw_rad"], m["x"], m["y"], m["upside_down"], f["source"])
+            entry = seen.setdefault(
+                key,
+                {"frame_id": f["frame_id"], "mounting": m, "source": f["source"], "bags": []},
+            )
+            entry["bags"].append(b.name)
+    return {
+        "grid": f"canonical beams in the robot's base frame {options.base_frame!r} "
+        "(0 = the robot's ahead)",
+        "base_frame": options.base_frame.lstrip("/"),
+        "reprojected": options.reproject,
+        "mountings": list(seen.values()),
+        "assumed_base": sorted(
+            {
+                f"{b.name}: {f['frame_id']!r}"
+                for b in bags
+                for f in b.frames.get("scan_frames", [])
+                if f["source"] == "none"
+            }
+        ),
+    }
 
 
 def match_labels(
@@ -326,6 +438,7 @@ def extract(
                     "messages": b.messages,
                     "scan_rate_hz": _rate(b.scans.stamps),
                     "damage": b.damage,
+                    "frames": b.frames,
                 }
                 for b in bags
             ],
@@ -335,6 +448,7 @@ def extract(
             "split": split.report(options.split),
             "invalid_returns_per_scan": round(float(invalid.mean()), 3) if len(invalid) else 0.0,
             "geometry": _geometry_report(bags),
+            "frame": _frame_details(bags, options),
             "options": _options_dict(options),
         }
         report = write_dataset(

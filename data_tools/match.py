@@ -76,24 +76,16 @@ def match(
     order = np.argsort(scan_stamps, kind="stable")
     left = pd.DataFrame({"stamp_ns": scan_stamps[order]})
     right = labels[["stamp_ns", "class_index"]]
-    if rule.kind == "nearest":
-        merged = pd.merge_asof(
-            left,
-            right,
-            on="stamp_ns",
-            direction="nearest",
-            tolerance=_ns(rule.tolerance_s),
-        )
-        cls = merged["class_index"].fillna(NO_LABEL).to_numpy(dtype=np.int64)
-    else:
-        merged = pd.merge_asof(
-            left,
-            right,
-            on="stamp_ns",
-            direction="backward",
-            tolerance=_ns(rule.max_age_s),
-        )
-        cls = merged["class_index"].fillna(NO_LABEL).to_numpy(dtype=np.int64, copy=True)
+    hold = rule.kind == "hold"
+    merged = pd.merge_asof(
+        left,
+        right,
+        on="stamp_ns",
+        direction="backward" if hold else "nearest",
+        tolerance=_ns(rule.max_age_s if hold else rule.tolerance_s),
+    )
+    cls = merged["class_index"].fillna(NO_LABEL).to_numpy(dtype=np.int64, copy=True)
+    if hold:
         # Unlabelled after the first label message: its latest label was too old.
         first = int(right["stamp_ns"].iloc[0])
         cls[(cls == NO_LABEL) & (left["stamp_ns"].to_numpy() >= first)] = TOO_OLD

@@ -7,6 +7,7 @@ Parquet without a copy, and rows that are dropped are squeezed out in place.
 from __future__ import annotations
 
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -14,6 +15,7 @@ import numpy as np
 import numpy.typing as npt
 
 from aisra.errors import ScanError
+from aisra.mounting import Mounting
 from aisra.scan import InvalidValue, ScanGeometry, preprocess_scan
 
 
@@ -26,12 +28,17 @@ class ScanBlock:
     invalid: npt.NDArray[np.int64]
     geometries: Counter[ScanGeometry] = field(default_factory=Counter)
     unusable: int = 0
+    frames: Counter[str] = field(default_factory=Counter)  # usable scans per header.frame_id
 
 
 class ScanCollector:
     """Append raw LaserScans; preprocess them in blocks of one geometry (vectorised).
 
     Memory holds the output array (``capacity × beams`` float32) plus one block of raw ranges.
+
+    ``mounting_for(frame_id)`` gives the laser's mounting for a scan's frame: each scan is
+    resampled in the base frame (:meth:`aisra.mounting.Mounting.geometry`, with its offset when
+    ``reproject``), computed once per geometry and frame. ``geometries`` counts the sensors' own.
     """
 
     def __init__(
@@ -41,6 +48,8 @@ class ScanCollector:
         beams: int,
         invalid_value: InvalidValue,
         block: int = 2048,
+        mounting_for: Callable[[str], Mounting] | None = None,
+        reproject: bool = False,
     ) -> None:
         self.beams = beams
         self.invalid_value = invalid_value
@@ -52,7 +61,12 @@ class ScanCollector:
         self.geometries: Counter[ScanGeometry] = Counter()
         self.unusable = 0
         self._geometry: ScanGeometry | None = None
-        self._key: tuple[float, float, int, float, float] | None = None
+        self._base_geometry: ScanGeometry | None = None  # _geometry in the base frame
+        self.mounting_for = mounting_for
+        self.reproject = reproject
+        self.frames: Counter[str] = Counter()
+        self._frame = ""
+        self._key: tuple[float, float, int, float, float, str] | None = None
         self._raw: npt.NDArray[np.float32] = np.empty((0, 0), dtype=np.float32)
         self._pending = 0
         self._same = 0  # scans of the current geometry not yet in ``geometries``
@@ -60,16 +74,19 @@ class ScanCollector:
     def _count_geometry(self) -> None:
         if self._geometry is not None and self._same:
             self.geometries[self._geometry] += self._same
+            self.frames[self._frame] += self._same
         self._same = 0
 
     def add(self, stamp_ns: int, msg: Any) -> bool:
         """Add one sensor_msgs/LaserScan; False (and counted) if it cannot be used."""
         ranges = msg.ranges
-        key = (msg.angle_min, msg.angle_increment, len(ranges), msg.range_min, msg.range_max)
-        if key != self._key:  # geometry changes are rare: check and set up only then
+        frame = msg.header.frame_id
+        key = (msg.angle_min, msg.angle_increment, len(ranges), msg.range_min, msg.range_max, frame)
+        if key != self._key:  # geometry and frame changes are rare: set up only then
             self._flush()
             self._count_geometry()
             self._key = key
+            self._frame = frame
             geometry = ScanGeometry.from_msg(msg)
             try:
                 geometry.check()
@@ -77,6 +94,11 @@ class ScanCollector:
                 self._geometry = None
             else:
                 self._geometry = geometry
+                self._base_geometry = geometry
+                if self.mounting_for is not None:
+                    self._base_geometry = self.mounting_for(frame).geometry(
+                        geometry, offset=self.reproject
+                    )
                 if self._raw.shape[1] != geometry.count:
                     self._raw = np.empty((self.block, geometry.count), dtype=np.float32)
         if self._geometry is None:
@@ -104,10 +126,10 @@ class ScanCollector:
     def _flush(self) -> None:
         if not self._pending:
             return
-        assert self._geometry is not None
+        assert self._base_geometry is not None
         k, n = self._pending, self.n
         pre = preprocess_scan(
-            self._raw[:k], self._geometry, beams=self.beams, invalid_value=self.invalid_value
+            self._raw[:k], self._base_geometry, beams=self.beams, invalid_value=self.invalid_value
         )
         self.out[n : n + k] = pre.ranges
         self.invalid[n : n + k] = pre.invalid
@@ -124,6 +146,7 @@ class ScanCollector:
             invalid=self.invalid[:n],
             geometries=self.geometries,
             unusable=self.unusable,
+            frames=self.frames,
         )
 
 

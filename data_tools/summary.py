@@ -28,6 +28,37 @@ def _matching(m: dict[str, Any] | None) -> list[str]:
     return lines
 
 
+def _frame_lines(b: dict[str, Any]) -> list[str]:
+    """``    frame: …`` per scan frame of one bag: its mounting in the base frame and its source."""
+    frames = b.get("frames") or {}
+    lines = []
+    for f in frames.get("scan_frames", []):
+        if f["source"] == "none":
+            continue  # said once, in the note below
+        m = f["mounting"]
+        text = f"yaw {m['yaw_deg']:.1f}°, x {m['x']:.3g} m, y {m['y']:.3g} m"
+        text += ", upside down" if m["upside_down"] else ""
+        if f["source"] == "options":
+            where = "--laser-* options"
+        elif f["source"] == "identity":
+            where = "the scan frame is the base frame"
+        else:
+            where = f"{f['source']}: {' -> '.join(f['chain'])}"
+        offset = ""
+        if m["x"] or m["y"]:
+            offset = (
+                "; offset applied" if f["offset_applied"] else "; offset not applied (--reproject)"
+            )
+        conflict = ""
+        if set(f["chain"]) & set(frames.get("static_conflicts", [])):
+            conflict = "; /tf_static gave it more than once, differently: the last one is used"
+        lines.append(
+            f"    frame: {f['frame_id']!r} in {frames['base_frame']}: {text} ({where}){offset}"
+            f"{conflict}"
+        )
+    return lines
+
+
 def format_summary(report: dict[str, Any], out_dir: Path) -> str:
     s = report["scans"]
     lines = [f"read {len(report['bags'])} bag(s):"]
@@ -35,6 +66,7 @@ def format_summary(report: dict[str, Any], out_dir: Path) -> str:
         msgs = ", ".join(f"{k} {v}" for k, v in b["messages"].items())
         rate = f", scans at {b['scan_rate_hz']} Hz" if b["scan_rate_hz"] else ""
         lines.append(f"  {b['name']}: {b['duration_s']:.1f} s, {msgs}{rate}")
+        lines.extend(_frame_lines(b))
         if d := b.get("damage"):
             at = f" at byte {d['damaged_at_byte']:,}" if d["damaged_at_byte"] is not None else ""
             lost = "nothing lost" if d["complete"] else "the rest is lost"
@@ -61,6 +93,13 @@ def format_summary(report: dict[str, Any], out_dir: Path) -> str:
         lines.append(f"  {c:<{width}} {tr:>8} {te:>8}")
     for note in report.get("split", {}).get("notes", []):
         lines.append(f"note: {note}")
+    frame = report.get("frame") or {}
+    if frame.get("assumed_base"):
+        lines.append(
+            f"note: no transform from {frame['base_frame']} to the scan frame and no --laser-* "
+            f"options, so the scans are taken as facing the robot's ahead: "
+            f"{', '.join(frame['assumed_base'])}"
+        )
     files = ", ".join(report["files"].values())
     lines.append(f"wrote {out_dir}/: {files}, {REPORT_JSON}")
     return "\n".join(lines)

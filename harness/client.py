@@ -224,12 +224,16 @@ class ScanClient:
         return self._last_stamp
 
     def publish_scan(
-        self, ranges: npt.ArrayLike, geometry: ScanGeometry, stamp_ns: int | None = None
+        self,
+        ranges: npt.ArrayLike,
+        geometry: ScanGeometry,
+        stamp_ns: int | None = None,
+        frame_id: str = "base_scan",
     ) -> tuple[int, int]:
         """Publish one scan; return ``(stamp_ns, sent_ns)`` (sent: perf_counter_ns)."""
         stamp = self.next_stamp() if stamp_ns is None else int(stamp_ns)
         self._last_stamp = max(self._last_stamp, stamp)
-        msg = scan_msg(ranges, geometry, stamp)
+        msg = scan_msg(ranges, geometry, stamp, frame_id)
         sent = time.perf_counter_ns()
         self.scan_pub.publish(msg)
         return stamp, sent
@@ -279,9 +283,10 @@ class ScanClient:
         geometry: ScanGeometry,
         stamp_ns: int | None = None,
         timeout: float = 10.0,
+        frame_id: str = "base_scan",
     ) -> Reply:
-        """Publish one scan and wait for the command that answers it."""
-        stamp, sent = self.publish_scan(ranges, geometry, stamp_ns)
+        """Publish one scan (from ``frame_id``) and wait for the command that answers it."""
+        stamp, sent = self.publish_scan(ranges, geometry, stamp_ns, frame_id)
         return self.command_for(stamp, sent, timeout)
 
     def clear(self) -> None:

@@ -29,8 +29,7 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
-from aisra.artifact import MODEL_JSON, MODEL_ONNX, ModelMeta, sha256_file
-from aisra.atomic import atomic_path, write_json
+from aisra.artifact import ModelMeta, write_artifact
 from aisra.labels import CLASS_NAMES, DEFAULT_VELOCITIES
 from aisra.scan import RANGE_MAX, canonical_angles
 from data_tools.scaler import KIND
@@ -124,28 +123,21 @@ def write_sector_model(
     out_dir: Path | str, classes: Sequence[str] = CLASS_NAMES, beams: int = BEAMS
 ) -> ModelMeta:
     """Write ``model.onnx`` and ``model.json`` to ``out_dir`` (created if need be)."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    data = onnx_bytes(classes, beams)
-    with atomic_path(out / MODEL_ONNX) as tmp:
-        tmp.write_bytes(data)
-        meta = ModelMeta(
-            classes=list(classes),
-            beams=beams,
-            invalid_value=RANGE_MAX,
-            scaler=scaler_dict(beams),
-            velocities={c: [float(v) for v in DEFAULT_VELOCITIES[c]] for c in classes},
-            onnx_sha256=sha256_file(tmp),
-            training={
-                "hand_weighted": True,
-                "generator": "harness/sector_model.py",
-                "gain_per_m": GAIN,
-                "sector_half_width_deg": round(math.degrees(OBSTACLE_HALF_WIDTH), 6),
-            },
-        )
-        meta.validate(out / MODEL_JSON)
-        write_json(out / MODEL_JSON, meta.to_dict())
-    return meta
+    meta = ModelMeta(
+        classes=list(classes),
+        beams=beams,
+        invalid_value=RANGE_MAX,
+        scaler=scaler_dict(beams),
+        velocities={c: [float(v) for v in DEFAULT_VELOCITIES[c]] for c in classes},
+        onnx_sha256="",
+        training={
+            "hand_weighted": True,
+            "generator": "harness/sector_model.py",
+            "gain_per_m": GAIN,
+            "sector_half_width_deg": round(math.degrees(OBSTACLE_HALF_WIDTH), 6),
+        },
+    )
+    return write_artifact(out_dir, onnx_bytes(classes, beams), meta)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

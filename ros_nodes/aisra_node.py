@@ -6,6 +6,10 @@ TwistStamped with ``use_stamped``) out; ``~/enable`` (std_srvs/SetBool); ``~/pre
 :class:`aisra.control.Controller`'s; this module is only the ROS plumbing around it.
 The control parameters and ``scan_timeout`` can be set at run time (checked by
 :func:`ros_nodes.params.read_settings`, as at start-up); the others are read-only.
+Each scan is expressed in ``base_frame`` before the controller sees it (the laser's mounting,
+from TF or the ``laser_*`` parameters: :mod:`ros_nodes.frames`), so the model input and the stop
+zone are the robot's whichever way the laser faces; the transformed geometry is cached, so this
+costs nothing per scan unless an offset is applied.
 Runtime imports: numpy, onnxruntime, rclpy, the message packages and ``aisra``.
 """
 
@@ -45,6 +49,13 @@ from aisra.errors import AisraError
 from aisra.labels import CLASS_NAMES
 from aisra.policy import OnnxPolicy
 from aisra.scan import ScanGeometry
+from ros_nodes.frames import (
+    UNKNOWN_FRAME,
+    FrameMounting,
+    FrameResolver,
+    model_reprojected,
+    tf_lookup,
+)
 from ros_nodes.interface import DIAGNOSTIC_NAME, NODE_NAME, READY_MESSAGE
 from ros_nodes.params import (
     TABLE,
@@ -75,6 +86,19 @@ class InferenceNode(Node):
         self.watchdog_tripped = False
         self._geometry_key: tuple[float, float, int, float, float] | None = None
         self._geometry: ScanGeometry | None = None
+        # The laser's mounting: resolved when a scan's frame_id changes, not per scan.
+        lookup = tf_lookup(self) if s.use_tf else None
+        self.frames = FrameResolver(
+            s.base_frame,
+            s.mounting,
+            lookup=lookup,
+            model_reprojected=model_reprojected(self.policy.meta.training),
+            log=self._log,
+        )
+        self._frame: str | None = None  # the frame_id of the last scan that was resolved
+        self._frame_mounting: FrameMounting | None = None
+        self._frame_error = ""  # set while scans come from a frame that cannot be resolved
+        self.frame_errors = 0
         self._latency = LatencyWindow()
         self._window_scans = 0
         self._window_unusable = 0
@@ -100,10 +124,13 @@ class InferenceNode(Node):
         c = s.control
         self.get_logger().info(
             f"{READY_MESSAGE}: model {s.model_dir} classes {','.join(self.policy.classes)} "
-            f"beams {self.policy.meta.beams} sha256 {self.sha256} "
+            f"beams {self.policy.meta.beams} kind {self.policy.meta.kind} sha256 {self.sha256} "
             f"providers {','.join(self.policy.providers)}; "
             f"{self.scan_sub.topic_name} -> {self.cmd_pub.topic_name} ({cmd_kind}); "
             f"stop zone {c.stop_distance:g} m within ±{c.stop_half_angle:.4g} rad; "
+            f"in {s.base_frame}, laser mounting from "
+            f"{'TF, else ' if lookup is not None else ''}parameters ({s.mounting.describe()})"
+            f"{' (no TF: tf2_ros cannot be imported)' if s.use_tf and lookup is None else ''}; "
             f"watchdog {s.scan_timeout:g} s; {'enabled' if self.enabled else 'disengaged'}"
         )
 
@@ -179,11 +206,34 @@ class InferenceNode(Node):
     # -- the scan path ---------------------------------------------------------------------
 
     def _scan_geometry(self, msg: LaserScan) -> ScanGeometry:
+        """The scan's geometry in the base frame (cached while the geometry and frame stay)."""
         key = (msg.angle_min, msg.angle_increment, len(msg.ranges), msg.range_min, msg.range_max)
         if key != self._geometry_key or self._geometry is None:
             self._geometry_key = key
-            self._geometry = ScanGeometry.from_msg(msg)
+            raw = ScanGeometry.from_msg(msg)
+            fm = self._frame_mounting
+            self._geometry = raw if fm is None else fm.mounting.geometry(raw, offset=fm.offset)
         return self._geometry
+
+    def _resolve_frame(self, frame_id: str) -> bool:
+        """Switch to ``frame_id``'s mounting; False (stop) when it cannot be resolved."""
+        fm = self.frames.resolve(frame_id)
+        if fm is None:
+            self._frame = None
+            if not self.frames.waiting_for_tf:
+                self.frame_errors += 1
+                if self._frame_error != self.frames.last_error:
+                    self._frame_error = self.frames.last_error
+                    self.get_logger().error(self._frame_error)
+            return False
+        if self._frame_error:
+            self.get_logger().info(f"scans from a known frame again: {fm.frame_id!r}")
+        self._frame, self._frame_mounting, self._frame_error = frame_id, fm, ""
+        self._geometry_key = None  # recompute the geometry in the new mounting
+        return True
+
+    def _log(self, level: str, text: str) -> None:
+        getattr(self.get_logger(), level)(text)
 
     def _on_scan(self, msg: LaserScan) -> None:
         t0 = time.perf_counter_ns()
@@ -198,7 +248,11 @@ class InferenceNode(Node):
             else np.asarray(ranges, dtype=np.float32)
         )
         try:
-            decision = self.controller.step(r, self._scan_geometry(msg))
+            if msg.header.frame_id != self._frame and not self._resolve_frame(msg.header.frame_id):
+                decision = self.controller.stop(UNKNOWN_FRAME)
+            else:
+                stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+                decision = self.controller.step(r, self._scan_geometry(msg), stamp)
         except Exception as e:  # never let one scan kill the node (and its watchdog)
             self.scan_errors += 1
             self.get_logger().error(
@@ -268,7 +322,11 @@ class InferenceNode(Node):
         elapsed = max(now - self._window_start, 1e-9)
         lat = self._latency.take()
         stats = self.controller.stats
-        if self.watchdog_tripped:
+        if self._frame_error:
+            level, message = DiagnosticStatus.ERROR, self._frame_error
+        elif self._frame is None and self.frames.waiting_for_tf:
+            level, message = DiagnosticStatus.WARN, "waiting for the laser's TF (stopped)"
+        elif self.watchdog_tripped:
             level, message = DiagnosticStatus.WARN, "no scans (watchdog)"
         elif self._window_unusable:
             level, message = DiagnosticStatus.WARN, "rejecting unusable scans"
@@ -284,6 +342,14 @@ class InferenceNode(Node):
             "low_confidence_events": str(stats.low_confidence),
             "watchdog_events": str(self.watchdog_events),
             "scan_errors": str(self.scan_errors),
+            "frame_errors": str(self.frame_errors),
+            "base_frame": self.settings.base_frame,
+            "scan_frame": "" if self._frame is None else self._frame,
+            "mounting": (
+                ""
+                if self._frame_mounting is None
+                else self._frame_mounting.describe(self.settings.base_frame)
+            ),
             "enabled": str(self.enabled).lower(),
             "model_sha256": self.sha256,
             "classes": ",".join(self.policy.classes),

@@ -18,6 +18,7 @@ from typing import Any
 from aisra.control import DEFAULT_STOP_DISTANCE, DEFAULT_STOP_HALF_ANGLE, ControlConfig
 from aisra.errors import AisraError
 from aisra.labels import BURGER_MAX_ANGULAR, BURGER_MAX_LINEAR, CLASS_NAMES
+from aisra.mounting import IDENTITY, Mounting, MountingError
 
 ParamValue = bool | int | float | str | list[str] | list[float]
 
@@ -70,7 +71,8 @@ TABLE: tuple[ParamSpec, ...] = (
     ParamSpec(
         "stop_distance",
         DEFAULT_STOP_DISTANCE,
-        "m; a valid return nearer than this in the front sector stops forward motion",
+        "m; a valid return nearer than this in the front sector stops forward motion "
+        "(measured from the laser; from the base origin when laser_x/laser_y are set)",
         limits=(0.0, math.inf),
     ),
     ParamSpec(
@@ -119,6 +121,43 @@ TABLE: tuple[ParamSpec, ...] = (
         "s between /diagnostics messages",
         read_only=True,
         limits=(0.0, math.inf),
+    ),
+    ParamSpec(
+        "base_frame",
+        "base_link",
+        "the robot's frame: model input and stop zone are in it (TF: base_frame -> scan frame)",
+        read_only=True,
+    ),
+    ParamSpec(
+        "use_tf",
+        True,
+        "take the laser's mounting from TF when tf2_ros can be imported (else laser_*)",
+        read_only=True,
+    ),
+    ParamSpec(
+        "laser_yaw",
+        0.0,
+        "rad; the laser's yaw in base_frame, CCW (1.5708: its 0 faces the robot's left)",
+        read_only=True,
+        limits=(-2.0 * math.pi, 2.0 * math.pi),
+    ),
+    ParamSpec(
+        "laser_x",
+        0.0,
+        "m; the laser's offset ahead of the base origin (non-zero: returns reprojected)",
+        read_only=True,
+    ),
+    ParamSpec(
+        "laser_y",
+        0.0,
+        "m; the laser's offset to the left of the base origin (non-zero: returns reprojected)",
+        read_only=True,
+    ),
+    ParamSpec(
+        "laser_upside_down",
+        False,
+        "the laser is mounted upside down (its scan is mirrored)",
+        read_only=True,
     ),
 )
 
@@ -172,7 +211,10 @@ class NodeSettings:
     scan_timeout: float
     start_enabled: bool
     diagnostics_period: float
+    base_frame: str
+    use_tf: bool
     control: ControlConfig
+    mounting: Mounting = IDENTITY  # from laser_yaw, laser_x, laser_y, laser_upside_down
 
 
 def read_settings(
@@ -199,6 +241,16 @@ def read_settings(
             raise AisraError(f"parameter {name} must be a positive number of seconds")
     if v["intra_op_threads"] < 0:
         raise AisraError("parameter intra_op_threads must be ≥ 0")
+    try:
+        mounting = Mounting(
+            float(v["laser_yaw"]), float(v["laser_x"]), float(v["laser_y"]), v["laser_upside_down"]
+        ).check()
+    except (MountingError, TypeError, ValueError) as e:
+        raise AisraError(f"parameter {e}") from None
+    if abs(mounting.yaw) > 2.0 * math.pi:
+        raise AisraError("parameter laser_yaw is in radians, at most 2π either way")
+    if not v["base_frame"]:
+        raise AisraError("parameter base_frame must name the robot's frame (e.g. base_link)")
     control = ControlConfig(
         **{f.name: v[f.name] for f in fields(ControlConfig) if f.name in v},
         velocities=overrides,
@@ -210,4 +262,5 @@ def read_settings(
     return NodeSettings(
         **{f.name: v[f.name] for f in fields(NodeSettings) if f.name in v},
         control=control,
+        mounting=mounting,
     )

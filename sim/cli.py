@@ -18,7 +18,10 @@ from sim.world import BUILTIN_WORLDS
 
 
 def _world_help() -> str:
-    return f"a built-in world ({', '.join(BUILTIN_WORLDS)}) or a ROS map_server YAML"
+    return (
+        f"a built-in world ({', '.join(BUILTIN_WORLDS)}), clutter:SEED, gen:KIND:LEVEL:SEED "
+        "(a generated suite world) or a ROS map_server YAML"
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -28,8 +31,26 @@ def build_parser() -> argparse.ArgumentParser:
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--world", default="room", help=_world_help())
     common.add_argument("--seed", type=int, default=1, help="seeds start pose, noise, driver")
+    laser = argparse.ArgumentParser(add_help=False)
+    laser.add_argument(
+        "--laser-profile",
+        metavar="PATH|NAME",
+        help="the laser's sensor model: a profile YAML (aisra-sim laser-profile) or a built-in "
+        "name (lds01, clean); default: the plain LDS-01 model (1 %% independent dropouts)",
+    )
+    laser.add_argument(
+        "--laser-yaw",
+        type=float,
+        default=0.0,
+        help="rad; the laser's yaw on the robot (CCW; recordings get the matching /tf_static)",
+    )
+    laser.add_argument(
+        "--laser-x", type=float, default=0.0, help="m; the laser's offset ahead of the base"
+    )
 
-    r = add_command(sub, "record", cmd_record, parents=[common], help="record a demonstration bag")
+    r = add_command(
+        sub, "record", cmd_record, parents=[common, laser], help="record a demonstration bag"
+    )
     r.add_argument("--minutes", type=positive_float, default=30.0)
     r.add_argument("-o", "--output", required=True, help="the bag to write (must not exist)")
     r.add_argument(
@@ -51,7 +72,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="the demonstrator: gap following, or the explorer with a memory of where it was",
     )
 
-    d = add_command(sub, "drive", cmd_drive, parents=[common], help="score drivers in closed loop")
+    d = add_command(
+        sub, "drive", cmd_drive, parents=[common, laser], help="score drivers in closed loop"
+    )
     d.add_argument("--model", help="a model directory (model.onnx + model.json)")
     d.add_argument("--minutes", type=positive_float, default=10.0)
     d.add_argument("-o", "--out", default="drive_out", help="directory for drive.json + PNG")
@@ -72,17 +95,38 @@ def build_parser() -> argparse.ArgumentParser:
     )
     m.add_argument("-o", "--output", required=True, help="the YAML to write")
 
-    s = add_command(sub, "speed", cmd_speed, parents=[common], help="measure the simulator's speed")
+    s = add_command(
+        sub, "speed", cmd_speed, parents=[common, laser], help="measure the simulator's speed"
+    )
     s.add_argument("--seconds", type=positive_float, default=300.0, help="simulated seconds")
 
     from sim.suite_cli import add_suite_command
 
     add_suite_command(sub)
+
+    from sim.profile_cli import add_profile_command
+
+    add_profile_command(sub)
     return p
 
 
 def _progress(args: argparse.Namespace, total: float, desc: str) -> Any:
     return progress_bar(total, desc, unit="sim s", quiet=args.quiet)
+
+
+def _sim_config(args: argparse.Namespace, **kw: Any) -> Any:
+    """The SimConfig of a command: its ``--laser-profile`` (if any) applied to the laser."""
+    from dataclasses import replace
+
+    from sim.engine import SimConfig
+    from sim.profile_cli import laser_config
+
+    laser = replace(
+        laser_config(getattr(args, "laser_profile", None)),
+        mount_yaw=getattr(args, "laser_yaw", 0.0),
+        mount_x=getattr(args, "laser_x", 0.0),
+    )
+    return SimConfig(laser=laser, **kw)
 
 
 def cmd_record(args: argparse.Namespace) -> int:
@@ -108,6 +152,7 @@ def cmd_record(args: argparse.Namespace) -> int:
             learner=learner,
             beta=args.beta,
             teacher=args.teacher,
+            config=_sim_config(args),
         )
     summary = {
         "bag": str(args.output),
@@ -116,6 +161,7 @@ def cmd_record(args: argparse.Namespace) -> int:
         "seed": args.seed,
         "driven_by": args.teacher if learner is None else f"dagger (beta {args.beta})",
         "teacher": args.teacher,
+        "laser_profile": args.laser_profile,
         "messages": recorder.counts,
         "labels": label_counts(recorder),
         "collisions": episode.collisions,
@@ -150,7 +196,7 @@ def cmd_drive(args: argparse.Namespace) -> int:
         run_drivers,
         score_table,
     )
-    from sim.engine import Driver, SimConfig
+    from sim.engine import Driver
     from sim.plot import plot_episodes
     from sim.world import get_world
 
@@ -159,7 +205,7 @@ def cmd_drive(args: argparse.Namespace) -> int:
     if args.ros and not args.model:
         raise AisraError("--ros needs --model")
     world = get_world(args.world)
-    config = SimConfig(stuck_seconds=args.stuck_seconds)
+    config = _sim_config(args, stuck_seconds=args.stuck_seconds)
     drivers: list[Driver] = []
     ros_session = None
     if args.model:
@@ -217,15 +263,19 @@ def cmd_speed(args: argparse.Namespace) -> int:
     from sim.world import get_world
 
     world = get_world(args.world)
-    sim = Simulator(world, seed=args.seed)
+    config = _sim_config(args)
+    sim = Simulator(world, config, seed=args.seed)
     n = max(1, round(args.seconds * sim.config.laser.rate_hz))
     t0 = time.perf_counter()
     for _ in range(n):
         sim.scan()
     laser_wall = time.perf_counter() - t0
-    episode = Simulator(world, seed=args.seed).run(ScriptedDriver(seed=args.seed), args.seconds)
+    episode = Simulator(world, config, seed=args.seed).run(
+        ScriptedDriver(seed=args.seed), args.seconds
+    )
     result = {
         "world": world.name,
+        "laser_profile": args.laser_profile,
         "scans": n,
         "scan_ms": round(1e3 * laser_wall / n, 3),
         "laser_only_x": round(args.seconds / laser_wall, 1),

@@ -16,6 +16,9 @@
    node's decision path (:class:`aisra.control.Controller`), next to the scripted driver and the
    trivial baseline; the score table is printed, ``drive.json`` and ``trajectory.png`` written.
    The model before the DAgger round is scored too (``drive_round0/``).
+6. ``aisra-sim suite``: a short benchmark suite (``--suite-worlds``, a handful of generated
+   worlds it never saw, ``--suite-runs`` 2 runs each) scores the model, both teachers and the
+   baseline on shared starts and prints the verdict (``suite/``).
 
 Every stage is the project's own command-line tool, called in-process. The simulator is desktop
 code: nothing on the robot imports this module.
@@ -36,6 +39,12 @@ from aisra.atomic import write_json
 DEFAULT_TRAIN_WORLDS = ("room", "house", "clutter:1", "clutter:2", "clutter:3")
 DEFAULT_DAGGER_WORLDS = ("room", "house", "clutter:4", "clutter:5")
 DEFAULT_TEST_WORLD = "corridor"
+DEFAULT_SUITE_WORLDS = (
+    "gen:rooms:easy:1",
+    "gen:clutter:medium:1",
+    "gen:maze:medium:1",
+    "gen:rooms:hard:2",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -51,6 +60,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--dagger-minutes", type=float, default=10.0, help="per world and round")
     p.add_argument("--beta", type=float, default=0.2, help="DAgger: chance the teacher drives")
     p.add_argument("--drive-minutes", type=float, default=10.0)
+    p.add_argument(
+        "--suite-worlds",
+        default=",".join(DEFAULT_SUITE_WORLDS),
+        help="the short suite's unseen worlds ('' to skip the suite)",
+    )
+    p.add_argument("--suite-runs", type=int, default=2, help="runs per suite world")
+    p.add_argument("--suite-minutes", type=float, default=4.0, help="simulated minutes per run")
+    p.add_argument("--jobs", type=int, default=2, help="processes for the suite")
     p.add_argument("--epochs", type=int, default=40)
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -59,7 +76,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _clear(out: Path) -> None:
     """Remove the demo's own outputs from an earlier run (nothing else under ``out``)."""
-    ours = [out / "bags", out / "drive", out / "drive_round0"]
+    ours = [out / "bags", out / "drive", out / "drive_round0", out / "suite"]
     ours += [*out.glob("dataset_round*"), *out.glob("model_round*")]
     for d in ours:
         if d.is_dir():
@@ -136,6 +153,20 @@ def run_demo(args: argparse.Namespace) -> int:
     argv = ["drive", "--model", str(model), "--world", args.test_world]
     argv += ["--minutes", str(args.drive_minutes), "--seed", test_seed, "-o", str(drive)]
     _run("drive", sim, [*argv, *quiet], timings)
+    suite_worlds = _names(args.suite_worlds)
+    clash = set(suite_worlds) & (set(worlds) | set(dagger_worlds))
+    if clash:
+        print(
+            f"demo: suite world(s) {', '.join(sorted(clash))} are training worlds", file=sys.stderr
+        )
+        return 2
+    suite_report = None
+    if suite_worlds and args.suite_runs > 0:
+        argv = ["suite", "--model", str(model), "--worlds", ",".join(suite_worlds)]
+        argv += ["--runs", str(args.suite_runs), "--minutes", str(args.suite_minutes)]
+        argv += ["--jobs", str(max(1, args.jobs)), "-o", str(out / "suite")]
+        _run("suite", sim, [*argv, *quiet], timings)
+        suite_report = json.loads((out / "suite" / "suite.json").read_text(encoding="utf-8"))
     total = round(time.perf_counter() - t0, 1)
     report = json.loads((drive / "drive.json").read_text(encoding="utf-8"))
     summary = {
@@ -147,6 +178,20 @@ def run_demo(args: argparse.Namespace) -> int:
         "drive_minutes": args.drive_minutes,
         "seconds": timings | {"total": total},
         "results": report["results"],
+        "suite": None
+        if suite_report is None
+        else {
+            "worlds": suite_worlds,
+            "runs": args.suite_runs,
+            "minutes": args.suite_minutes,
+            "headline": suite_report["headline"],
+            "coverage_pct": {
+                n: v["coverage_pct"]["mean"] for n, v in suite_report["overall"].items()
+            },
+            "interventions_per_run": {
+                n: v["interventions"]["mean"] for n, v in suite_report["overall"].items()
+            },
+        },
         "files": {
             "bags": bags,
             "dataset": str(dataset),
@@ -154,6 +199,7 @@ def run_demo(args: argparse.Namespace) -> int:
             "drive_round0": str(out / "drive_round0") if rounds else None,
             "drive_json": str(drive / "drive.json"),
             "trajectory_png": str(drive / "trajectory.png"),
+            "suite_json": None if suite_report is None else str(out / "suite" / "suite.json"),
         },
     }
     write_json(out / "summary.json", summary)

@@ -141,7 +141,7 @@ class Simulator:
         self.seed = seed
         self.rng = np.random.default_rng(seed)
         self.laser = Laser(world, self.config.laser)
-        self.geometry = self.config.laser.geometry
+        self.geometry = self.config.laser.base_geometry  # the drivers see the robot's frame
         self.walkers = walkers if walkers is not None and len(walkers) else None
         self.pose = Pose(0.0, 0.0, 0.0)
         self.put_down()

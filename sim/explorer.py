@@ -34,15 +34,18 @@ from sim.driver import Command, GapFinder, clean_ranges, command
 class ExplorerConfig:
     radius: float = 0.105
     margin: float = 0.08
-    block_distance: float = 0.35  # turn in place when the way ahead is shorter than this
-    clear_distance: float = 0.60  # …until this much is free
+    block_distance: float = 0.30  # turn in place when the way ahead is shorter than this
+    clear_distance: float = 0.50  # …until this much is free
     side_distance: float = 0.20
     cell: float = 0.1  # m, its map
     size: float = 48.0  # m, the map's side (centred on where it was put down)
     range_max: float = 3.5  # m, beyond which a missing return says "free this far"
     room: float = 0.22  # m from seen obstacles for a cell to be on its paths
     wander_seconds: float = 5.0  # after a stall: gap following, no goal, this long
-    replan_seconds: float = 3.0
+    replan_seconds: float = 4.0
+    goal_seconds: float = 40.0  # a frontier not reached in this long is given up
+    gain_weight: float = 3.0  # m of path a frontier wholly surrounded by the unseen is worth
+    ahead_weight: float = 1.0  # m of path a frontier straight ahead is worth
     goal_reached: float = 0.4  # m
     lookahead: float = 0.8  # m along the path
     frontier_min: float = 0.6  # m: nearer frontiers are noise at its feet
@@ -63,7 +66,8 @@ class ExplorerDriver:
         self.config = c = config or ExplorerConfig()
         self.rng = np.random.default_rng(seed)
         self.gaps = GapFinder(c.radius + c.margin, np.arange(-165.0, 180.0, 15.0))
-        self._front = GapFinder(c.radius + c.margin, [0.0])
+        # the reflexes look along the footprint's own swath (a door jamb beside it is no block)
+        self._front = GapFinder(c.radius + 0.03, [0.0])
         angles = canonical_angles(360)
         self._cos, self._sin = np.cos(angles), np.sin(angles)
         signed = np.where(angles > math.pi, angles - 2 * math.pi, angles)
@@ -71,6 +75,10 @@ class ExplorerDriver:
         self._right = (signed < -math.radians(25)) & (signed > -math.radians(110))
         self._n = round(c.size / c.cell)
         self._steps = np.arange(0.0, c.range_max, c.cell * 0.7)
+        k = math.ceil(0.45 / c.cell)
+        dy, dx = np.mgrid[-k : k + 1, -k : k + 1]
+        inside = np.hypot(dx, dy) * c.cell <= 0.45
+        self._disc = (dy[inside] * self._n + dx[inside]).astype(np.intp)
         self.reset()
 
     def reset(self) -> None:
@@ -79,7 +87,8 @@ class ExplorerDriver:
         self.x = self.y = self.yaw = 0.0
         self.free_hits = np.zeros(n * n, dtype=np.int32)
         self.occ_hits = np.zeros(n * n, dtype=np.int32)
-        self.near = np.zeros(n * n, dtype=np.int32)  # scans spent near each cell
+        self.near = np.zeros(n * n, dtype=np.int32)  # scans spent in each cell
+        self.been = np.zeros(n * n, dtype=bool)  # cells it has passed within 0.45 m of
         self._last = (0.0, 0.0)
         self._path: list[int] = []
         self._goal: int | None = None
@@ -88,6 +97,8 @@ class ExplorerDriver:
         self._anchor = (0.0, 0.0, 0.0)
         self._t = 0.0
         self._wander_until = 0.0
+        self._goal_since = 0.0
+        self._look = 1 if self.rng.random() < 0.5 else -1  # which way it looks round
         self.failed = np.zeros(self._n * self._n, dtype=bool)  # goals it could not reach
 
     # odometry and the map ------------------------------------------------------------------
@@ -128,17 +139,18 @@ class ExplorerDriver:
         px = self.x + dx[:, None] * ts
         py = self.y + dy[:, None] * ts
         free = self._index(px[inside], py[inside])
-        self.free_hits += np.bincount(free, minlength=self.free_hits.size).astype(np.int32)
+        self.free_hits[free] += 1  # once per scan and cell, however many beams cross it
         occ = self._index(self.x + dx[hit] * rr[hit], self.y + dy[hit] * rr[hit])
-        np.add.at(self.occ_hits, occ, 4)
-        here = self._index(self.x, self.y)
-        self.near[int(here)] += 1
+        self.occ_hits[occ] += 4
+        here = int(self._index(self.x, self.y))
+        self.near[here] += 1
+        self.been[np.clip(here + self._disc, 0, self.been.size - 1)] = True
 
     # planning ------------------------------------------------------------------------------
 
     def _plan(self) -> None:
         """A path to the nearest frontier (or the least visited place) on its own map."""
-        from scipy.ndimage import distance_transform_edt, uniform_filter
+        from scipy.ndimage import binary_dilation, distance_transform_edt, uniform_filter
 
         c, n = self.config, self._n
         known = (self.free_hits + self.occ_hits) > 0
@@ -153,18 +165,22 @@ class ExplorerDriver:
         kn = known.reshape(n, n)[y0:y1, x0:x1]
         clear = np.asarray(distance_transform_edt(~occ), dtype=np.float64) * c.cell
         ok = kn & ~occ & (clear - 0.5 * c.cell >= c.room)
-        unknown = ~kn
-        frontier = ok.copy()
-        frontier[:] = False
-        pad = np.pad(unknown, 1, constant_values=True)
-        for a, b in ((0, 1), (2, 1), (1, 0), (1, 2)):
-            frontier |= pad[a : a + occ.shape[0], b : b + occ.shape[1]]
-        # a frontier borders a stretch of the unseen, not a hole between two beams
-        unseen_around = uniform_filter(unknown.astype(np.float64), size=5, mode="constant", cval=1.0)
-        frontier &= ok & ~self.failed.reshape(n, n)[y0:y1, x0:x1] & (unseen_around * 25 >= 6)
+        # unseen cells right next to seen walls are wall the beams grazed, not unexplored space
+        unknown = ~kn & ~binary_dilation(occ, iterations=2)
         h, w = occ.shape
         start = (hy - y0) * w + (hx - x0)
-        okf = ok.ravel()
+        # where it has not been: a free cell it has seen but not passed near, or one next to
+        # the unseen (a frontier); worth more the more such space lies round it
+        been = self.been.reshape(n, n)[y0:y1, x0:x1]
+        fresh = (kn & ~occ & ~been) | unknown
+        unseen_around = uniform_filter(fresh.astype(np.float64), size=9, mode="constant", cval=1.0)
+        frontier = ok & ~been & ~self.failed.reshape(n, n)[y0:y1, x0:x1]
+        frontier &= unseen_around >= 0.3
+        # near where it stands (up to 0.6 m) less room will do: it must get out of corners
+        tight = kn & ~occ & (clear - 0.5 * c.cell >= c.radius + 0.01)
+        yy, xx = np.ogrid[0:h, 0:w]
+        around = (yy - (hy - y0)) ** 2 + (xx - (hx - x0)) ** 2 <= (0.6 / c.cell) ** 2
+        okf = (ok | (tight & around)).ravel()
         okf[start] = True  # where it stands is passable, whatever its map says
         parent = np.full(h * w, -1, dtype=np.int64)
         parent[start] = start
@@ -174,19 +190,48 @@ class ExplorerDriver:
         found = -1
         sy, sx = divmod(start, w)
         frf = frontier.ravel()
+        # keep the goal it has while it is still worth going to and can be reached
+        keep = -1
+        if self._goal is not None and self._t - self._goal_since < c.goal_seconds:
+            gy, gx = divmod(self._goal, n)
+            if y0 <= gy < y1 and x0 <= gx < x1:
+                local = (gy - y0) * w + (gx - x0)
+                if frf[local]:
+                    keep = local
+        steps = np.zeros(h * w, dtype=np.int64)
+        cands: list[int] = []
+        # a frontier found at path length L can only be beaten by one less than
+        # L + (gain_weight + ahead_weight) away: the search stops there
+        horizon = h * w
         while queue:
             k = queue.popleft()
+            if steps[k] > horizon:
+                break
             order.append(k)
             ky, kx = divmod(k, w)
-            if frf[k] and math.hypot(ky - sy, kx - sx) >= min_steps:
+            if k == keep:
                 found = k
                 break
+            if frf[k] and math.hypot(ky - sy, kx - sx) >= min_steps:
+                if not cands:
+                    horizon = int(steps[k] + (c.gain_weight + c.ahead_weight) / c.cell) + 1
+                cands.append(k)
             for nb in (k - 1, k + 1, k - w, k + w):
                 if 0 <= nb < h * w and parent[nb] < 0 and okf[nb]:
                     if abs((nb % w) - kx) > 1:
                         continue
                     parent[nb] = k
+                    steps[nb] = steps[k] + 1
                     queue.append(nb)
+        if found < 0 and cands:
+            # the nearest frontier by path, made nearer by how much unseen lies behind it and
+            # by lying ahead
+            ks = np.asarray(cands)
+            ky, kx = np.divmod(ks, w)
+            gain = unseen_around.ravel()[ks]
+            ahead = np.cos(np.arctan2(ky - sy, kx - sx) - self.yaw)
+            score = steps[ks] * c.cell - c.gain_weight * gain - c.ahead_weight * ahead
+            found = int(ks[int(np.argmin(score))])
         if found < 0 and len(order) > 1:
             # everything seen: go where it has been least (among the far half of what it reaches)
             near = self.near.reshape(n, n)[y0:y1, x0:x1].ravel()
@@ -204,7 +249,19 @@ class ExplorerDriver:
         path.reverse()
         to_full = [(p // w + y0) * n + (p % w + x0) for p in path]
         self._path = to_full
-        self._goal = to_full[-1] if to_full else None
+        goal = to_full[-1] if to_full else None
+        if goal != self._goal:
+            if self._goal is not None and keep < 0 and self._t - self._goal_since >= c.goal_seconds:
+                self._fail(self._goal)  # it tried long enough
+            self._goal_since = self._t
+        self._goal = goal
+
+    def _fail(self, goal: int) -> None:
+        """Give up the frontier round ``goal``."""
+        c = self.config
+        gx, gy = self._cell_xy(goal)
+        k = np.arange(-4, 5) * c.cell
+        self.failed[self._index(gx + k[None, :], gy + k[:, None]).ravel()] = True
 
     def _aim(self) -> tuple[float, float] | None:
         """The point about ``lookahead`` along the path, dropping what it has passed."""
@@ -249,9 +306,7 @@ class ExplorerDriver:
         heads = self.gaps.headings
         if stalled:  # that goal is out of its reach: give it up, wander a while
             if self._goal is not None:
-                gx, gy = self._cell_xy(self._goal)
-                k = np.arange(-4, 5) * c.cell
-                self.failed[self._index(gx + k[None, :], gy + k[:, None]).ravel()] = True
+                self._fail(self._goal)
             self._path, self._goal = [], None
             self._wander_until = self._t + c.wander_seconds
             h = float(heads[int(np.argmax(free))])
@@ -274,14 +329,13 @@ class ExplorerDriver:
             target = float(heads[int(np.argmax(np.minimum(free, 1.5) - 0.1 * np.abs(heads)))])
             return self._steer(target, r)
         goal_near = self._goal is not None and (
-            math.hypot(*(np.subtract(self._cell_xy(self._goal), (self.x, self.y))))
-            < c.goal_reached
+            math.hypot(*(np.subtract(self._cell_xy(self._goal), (self.x, self.y)))) < c.goal_reached
         )
         if self._goal is None or goal_near or self._since_plan >= c.replan_seconds:
             self._plan()
         aim = self._aim()
         if aim is None:  # nothing to go to yet: look round
-            return self._turn(1 if self.rng.random() < 0.5 else -1)
+            return self._turn(self._look)
         bearing = self._bearing(aim)
         # the open heading nearest the aim (open: as far free as the aim, or clear_distance)
         need = min(c.clear_distance, math.hypot(aim[0] - self.x, aim[1] - self.y))

@@ -16,7 +16,9 @@ from functools import cached_property
 import numpy as np
 import numpy.typing as npt
 
+from aisra.mounting import Mounting
 from aisra.scan import ScanGeometry
+from sim.dropout import DropoutModel, DropoutProcess, dark_grid
 from sim.world import World
 
 FloatArray = npt.NDArray[np.float64]
@@ -33,6 +35,36 @@ class LaserConfig:
     noise_std: float = 0.01  # m, Gaussian, on every valid return
     dropout: float = 0.01  # chance that a return is missing (reported as 0.0)
     angle_min: float = 0.0
+    # A fitted sensor model (sim.profile, sim.dropout): structured dropouts, dead sectors, dark
+    # surfaces, spurious far returns, on top of (usually instead of) ``dropout``.
+    dropout_model: DropoutModel | None = None
+    # The laser's mounting on the robot (base_link → base_scan): yaw (rad, CCW) and offset (m).
+    # Scans are cast from there; drivers get them in the base frame (``base_geometry``), and a
+    # recording gets the matching /tf_static.
+    mount_yaw: float = 0.0
+    mount_x: float = 0.0
+    mount_y: float = 0.0
+
+    @property
+    def mounting(self) -> Mounting:
+        return Mounting(self.mount_yaw, self.mount_x, self.mount_y)
+
+    @property
+    def base_geometry(self) -> ScanGeometry:
+        """The scans' geometry in the robot's base frame (the yaw applied; the offset is not,
+        as in ``aisra-extract`` without ``--reproject``)."""
+        return self.mounting.geometry(self.geometry)
+
+    def laser_pose(self, x: float, y: float, yaw: float) -> tuple[float, float, float]:
+        """The laser's pose in the world for the robot's pose ``(x, y, yaw)``."""
+        if not (self.mount_yaw or self.mount_x or self.mount_y):
+            return x, y, yaw
+        c, s = math.cos(yaw), math.sin(yaw)
+        return (
+            x + c * self.mount_x - s * self.mount_y,
+            y + s * self.mount_x + c * self.mount_y,
+            yaw + self.mount_yaw,
+        )
 
     @property
     def angle_increment(self) -> float:
@@ -63,6 +95,19 @@ class Laser:
         beams = np.arange(c.beams, dtype=np.float64)
         self.angles: FloatArray = c.angle_min + beams * c.angle_increment
         self.step = world.resolution / 2.0
+        m = c.dropout_model
+        self.process = None if m is None or m.is_clean else DropoutProcess(m, self.angles)
+
+    @cached_property
+    def _dark(self) -> npt.NDArray[np.bool_]:
+        m = self.config.dropout_model
+        assert m is not None
+        # with a one-cell border that is not dark, as World._padded, for unchecked lookups
+        return np.pad(dark_grid(self.world.occupied, self.world.resolution, m), 1)
+
+    @cached_property
+    def _cos_sin(self) -> tuple[FloatArray, FloatArray]:
+        return np.cos(self.angles), np.sin(self.angles)
 
     @cached_property
     def _offsets(self) -> FloatArray:
@@ -108,16 +153,42 @@ class Laser:
         ts = ts[ts <= self.config.range_max + res]
         if ts.size == 0:  # nothing within range in any direction (open space)
             return np.full(theta.shape, np.inf)
-        px = x + dx[:, None] * ts[None, :]
-        py = y + dy[:, None] * ts[None, :]
-        ix, iy = w.cells(px, py)
-        hit = w.occupied_at_cells(ix, iy)
+        hit = self._occupied_along(x, y, dx, dy, ts)
         any_hit = hit.any(axis=1)
         first = hit.argmax(axis=1)
         dist = self._refine(x, y, dx, dy, ts, first)
         dist = np.where(any_hit, dist, np.inf)
         dist = np.where(dist > self.config.range_max, np.inf, dist)
         return dist
+
+    @cached_property
+    def _lookup(self) -> tuple[npt.NDArray[np.bool_], int, int]:
+        """The grid with an occupied margin wider than the laser's reach, flattened: a sample
+        from anywhere on the map indexes it without clipping."""
+        w = self.world
+        m = math.ceil((self.config.range_max + 2 * w.resolution) / w.resolution) + 2
+        big = np.pad(w.occupied, m, constant_values=True)
+        return np.ascontiguousarray(big).ravel(), m, int(big.shape[1])
+
+    def _occupied_along(
+        self, x: float, y: float, dx: FloatArray, dy: FloatArray, ts: FloatArray
+    ) -> npt.NDArray[np.bool_]:
+        """Occupancy at ``(x, y) + t·(dx, dy)`` for every beam and sample (as World.cells)."""
+        w = self.world
+        flat, m, stride = self._lookup
+        ny, nx = w.shape
+        if not (
+            0 <= x - w.origin[0] < nx * w.resolution and 0 <= y - w.origin[1] < ny * w.resolution
+        ):
+            return w.occupied_at_cells(*w.cells(x + dx[:, None] * ts, y + dy[:, None] * ts))
+        res = w.resolution
+        ix = np.floor((x + dx[:, None] * ts[None, :] - w.origin[0]) / res).astype(np.intp)
+        iy = np.floor((y + dy[:, None] * ts[None, :] - w.origin[1]) / res).astype(np.intp)
+        iy += m
+        iy *= stride
+        iy += ix
+        iy += m
+        return flat[iy]
 
     def _refine(
         self,
@@ -161,11 +232,52 @@ class Laser:
         rng: np.random.Generator,
         discs: npt.ArrayLike | None = None,
     ) -> np.ndarray:
-        """One LaserScan's ``ranges`` (float32): noisy, 0.0 where a return is missing."""
+        """One LaserScan's ``ranges`` (float32): noisy, 0.0 where a return is missing.
+
+        ``(x, y, yaw)`` is the robot's pose; the laser sits at its mounting on the robot.
+        """
         c = self.config
+        x, y, yaw = c.laser_pose(x, y, yaw)
         true = self.cast(x, y, yaw, discs)
         noisy = true + rng.normal(0.0, c.noise_std, size=true.shape) if c.noise_std > 0 else true
         valid = np.isfinite(noisy) & (noisy >= c.range_min) & (noisy <= c.range_max)
         if c.dropout > 0:
             valid &= rng.random(true.shape) >= c.dropout
+        if self.process is not None:
+            return self._modelled(x, y, yaw, true, noisy, valid, rng)
         return np.where(valid, noisy, 0.0).astype(np.float32)
+
+    def _modelled(
+        self,
+        x: float,
+        y: float,
+        yaw: float,
+        true: FloatArray,
+        noisy: FloatArray,
+        valid: npt.NDArray[np.bool_],
+        rng: np.random.Generator,
+    ) -> np.ndarray:
+        """The fitted sensor model's invalid returns and spurious far returns (sim.dropout)."""
+        m = self.config.dropout_model
+        assert m is not None and self.process is not None
+        valid &= ~self.process.draw(rng)
+        if m.dark_share > 0:
+            far = np.flatnonzero(np.isfinite(true) & (true > m.dark_range_m))
+            if far.size:
+                ca, sa = self._cos_sin
+                cy, sy = math.cos(yaw), math.sin(yaw)
+                t = true[far] + 1e-6  # just inside the surface that was hit
+                dx = ca[far] * cy - sa[far] * sy  # cos(yaw + angle)
+                dy = sa[far] * cy + ca[far] * sy
+                ix, iy = self.world.cells(x + dx * t, y + dy * t)
+                ny, nx = self.world.shape
+                dark = self._dark[np.clip(iy + 1, 0, ny + 1), np.clip(ix + 1, 0, nx + 1)]
+                valid[far[dark]] = False
+        out = np.where(valid, noisy, 0.0)
+        if m.spurious_share > 0:
+            k = int(rng.binomial(out.size, m.spurious_share))
+            if k:
+                idx = rng.integers(out.size, size=k)
+                hi = min(m.spurious_max_m, self.config.range_max)
+                out[idx] = rng.uniform(min(m.spurious_min_m, hi), hi, size=k)
+        return out.astype(np.float32)

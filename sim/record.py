@@ -1,7 +1,10 @@
 """Recording demonstrations: the scripted driver drives, a real ROS bag records it.
 
 Topics, as on the robot: ``/scan`` (sensor_msgs/LaserScan, 5 Hz), ``/joy`` (sensor_msgs/Joy)
-and ``/cmd_vel`` (geometry_msgs/Twist) once per decision, ``/odom`` (nav_msgs/Odometry, 10 Hz).
+and ``/cmd_vel`` (geometry_msgs/Twist) once per decision, ``/odom`` (nav_msgs/Odometry, 10 Hz);
+with the laser mounted otherwise than facing forward at the base origin
+(``LaserConfig.mount_yaw``, ``mount_x``, ``mount_y``), ``/tf_static`` (tf2_msgs/TFMessage) holds
+``base_link → base_scan`` at the start, as a robot's ``robot_state_publisher`` records it.
 A scan is stamped when it is taken; the driver's reaction to it follows ``reaction`` seconds
 later on ``/joy``, and the teleop node's Twist ``teleop_delay`` after that, so each scan's nearest
 command is the one it caused. Header stamps equal the bag's receive times.
@@ -9,6 +12,7 @@ command is the one it caused. Header stamps equal the bag's receive times.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -29,6 +33,10 @@ SCAN_TOPIC = "/scan"
 JOY_TOPIC = "/joy"
 CMD_VEL_TOPIC = "/cmd_vel"
 ODOM_TOPIC = "/odom"
+TF_STATIC_TOPIC = "/tf_static"
+BASE_FRAME = "base_link"
+SCAN_FRAME = "base_scan"
+LASER_HEIGHT = 0.17  # m, the Burger's LDS-01 above base_link (for /tf_static only)
 
 
 @dataclass(frozen=True)
@@ -48,6 +56,22 @@ class BagRecorder:
         self.start_ns = START_NS
         self.counts = {"scan": 0, "joy": 0, "cmd_vel": 0, "odom": 0}
         self.labels: dict[str, int] = {}  # demonstrated classes, as /joy names them
+        c = self.laser
+        if c.mount_yaw or c.mount_x or c.mount_y:
+            half = c.mount_yaw / 2.0
+            writer.write_tf(
+                TF_STATIC_TOPIC,
+                self.start_ns,
+                [
+                    (
+                        BASE_FRAME,
+                        SCAN_FRAME,
+                        (c.mount_x, c.mount_y, LASER_HEIGHT),
+                        (0.0, 0.0, math.sin(half), math.cos(half)),
+                    )
+                ],
+            )
+            self.counts["tf_static"] = 1
 
     def _ns(self, t: float) -> int:
         return self.start_ns + round(t * 1e9)
@@ -63,6 +87,7 @@ class BagRecorder:
             range_min=c.range_min,
             range_max=c.range_max,
             scan_time=c.period,
+            frame_id=SCAN_FRAME,
         )
         label = cmd.label
         w.write_joy(JOY_TOPIC, self._ns(t + tm.reaction), label.axes, label.buttons)

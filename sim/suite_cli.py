@@ -53,6 +53,12 @@ def add_suite_command(sub: Any) -> argparse.ArgumentParser:
         "LocalCluster of --jobs workers), as aisra-train grid does",
     )
     s.add_argument("-o", "--out", default="suite_out", help="directory for suite.json, .md, PNGs")
+    s.add_argument(
+        "--laser-profile",
+        metavar="PATH|NAME",
+        help="the laser's sensor model for every episode: a profile YAML or a built-in name "
+        "(lds01, clean); default: the plain LDS-01 model",
+    )
     return s
 
 
@@ -85,6 +91,10 @@ def cmd_suite(args: argparse.Namespace) -> int:
         levels=_names(args.levels),
     )
     drivers = driver_specs(args.model, _names(args.drivers))
+    from sim.engine import SimConfig
+    from sim.profile_cli import laser_config
+
+    config = SimConfig(laser=laser_config(args.laser_profile))  # a bad profile stops here
     worlds = build_worlds(suite)  # unknown worlds and bad maps stop here, before any run
 
     def said(where: str) -> None:
@@ -103,6 +113,7 @@ def cmd_suite(args: argparse.Namespace) -> int:
         scheduler=args.scheduler,
         quiet=args.quiet,
         on_backend=said,
+        config=config,
     )
     paths = write_outputs(report, worlds, Path(args.out))
     print(summary_text(report))

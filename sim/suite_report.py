@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import platform
 import sys
@@ -78,7 +79,15 @@ DEFINITIONS = {
 def aggregate(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """Every metric over ``runs`` (one driver's), with its 95 % interval."""
     m = [r["metrics"] for r in runs]
-    out: dict[str, Any] = {k: mean_ci([x[k] for x in m]) for k in MEAN_METRICS}
+    out: dict[str, Any] = {}
+    for k in MEAN_METRICS:
+        ci = mean_ci([x[k] for x in m])
+        # every one of these is ≥ 0 (and the percentages ≤ 100): so is its interval
+        if ci["lo"] is not None:
+            ci["lo"] = max(0.0, ci["lo"])
+            if k.endswith("_pct"):
+                ci["hi"] = min(100.0, ci["hi"])
+        out[k] = ci
     out["success"] = wilson(sum(x["success"] for x in m), len(m))
     dist = [x["distance_m"] for x in m]
     out["collisions_per_km"] = pooled_ratio_ci([x["collisions"] for x in m], dist, scale=1000.0)
@@ -186,10 +195,8 @@ def _versions() -> dict[str, str]:
 
     out = {"python": sys.version.split()[0], "platform": platform.platform()}
     for dist in ("aisra", "numpy", "scipy", "onnxruntime", "joblib", "dask", "distributed"):
-        try:
+        with contextlib.suppress(PackageNotFoundError):
             out[dist] = version(dist)
-        except PackageNotFoundError:
-            pass
     return out
 
 
@@ -208,10 +215,15 @@ def build_report(
     names = [d.name for d in drivers]
     runs = sorted(results, key=lambda r: (r["world_index"], r["run"], names.index(r["driver"])))
     reach = {r["world_index"]: r["reachable_m2"] for r in runs}
+    seen: dict[str, int] = {}
+    unique = []
+    for w in worlds:  # two maps with the same file name stay apart
+        seen[w.name] = seen.get(w.name, 0) + 1
+        unique.append(w.name if seen[w.name] == 1 else f"{w.name}#{seen[w.name]}")
     world_list = [
         {
             "index": i,
-            "name": w.name,
+            "name": unique[i],
             "spec": sw.spec,
             "level": sw.level,
             "walkers": sw.walkers,
@@ -384,7 +396,8 @@ def markdown(report: dict[str, Any]) -> str:
         per = report["per_world"][wl["name"]]
         rows.append(
             [
-                f"{wl['name']} ({wl['level']}{', walkers ' + str(wl['walkers']) if wl['walkers'] else ''})"
+                f"{wl['name']} ({wl['level']}"
+                + (f", walkers {wl['walkers']})" if wl["walkers"] else ")")
             ]
             + [
                 f"{_fmt(per[n]['coverage_pct'])} · {per[n]['interventions']['mean']:.2f}"
@@ -518,8 +531,9 @@ def plot_trajectories(
                     if ev:
                         st = dict(style, ms=4)
                         ax.plot([e["x"] for e in ev], [e["y"] for e in ev], linestyle="none", **st)
-            cov = report["per_world"][world.name][n]["coverage_pct"]["mean"]
-            ax.set_title(f"{n} · {world.name}\ncoverage {cov:.0f} % (mean)", fontsize=6)
+            wname = report["worlds"][i]["name"]
+            cov = report["per_world"][wname][n]["coverage_pct"]["mean"]
+            ax.set_title(f"{n} · {wname}\ncoverage {cov:.0f} % (mean)", fontsize=6)
             ax.set_xticks([])
             ax.set_yticks([])
             ax.set_aspect("equal")

@@ -61,7 +61,7 @@ class Walker:
         if s > total:
             s = 2 * total - s
         cum = np.concatenate([[0.0], np.cumsum(seg)])
-        k = int(min(np.searchsorted(cum, s, side="right") - 1, len(seg) - 1))
+        k = min(int(np.searchsorted(cum, s, side="right")) - 1, len(seg) - 1)
         f = 0.0 if seg[k] <= 0 else (s - cum[k]) / seg[k]
         p = pts[k] + f * (pts[k + 1] - pts[k])
         return (float(p[0]), float(p[1]))

@@ -14,8 +14,8 @@ The three levels set how wide the passages are and how dense the obstacles:
 level  doors              maze corridors    clutter per 10 m²
 ====== ================== ================= =====================
 easy   1.1–1.5 m          1.5–1.9 m         0.8
-medium 0.7–1.0 m          1.0–1.3 m         1.5
-hard   0.30–0.45 m        0.6–0.8 m         2.5
+medium 0.7–1.0 m          1.1–1.4 m         1.5
+hard   0.30–0.45 m        0.85–1.0 m        2.5
 ====== ================== ================= =====================
 
 The hard doors are a few centimetres wider than the robot (0.21 m). Free pockets the robot's
@@ -24,6 +24,7 @@ centre cannot reach from the largest open region are filled in.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -46,8 +47,8 @@ class Level:
 
 LEVEL_PARAMS: dict[str, Level] = {
     "easy": Level(door=(1.1, 1.5), corridor=(1.5, 1.9), density=0.8),
-    "medium": Level(door=(0.7, 1.0), corridor=(1.0, 1.3), density=1.5),
-    "hard": Level(door=(0.30, 0.45), corridor=(0.6, 0.8), density=2.5),
+    "medium": Level(door=(0.7, 1.0), corridor=(1.1, 1.4), density=1.5),
+    "hard": Level(door=(0.30, 0.45), corridor=(0.85, 1.0), density=2.5),
 }
 
 
@@ -116,20 +117,20 @@ def _rooms(rng: np.random.Generator, p: Level) -> _Canvas:
     cuts = np.sort(rng.uniform(2.5, w - 2.5, size=int(rng.integers(2, 4))))
     xs_high = [0.0, *[float(v) for v in cuts], w]
     for y_wall, xs, (ya, yb) in ((y0, xs_low, (0.15, y0)), (y1, xs_high, (y1, h - 0.15))):
-        doors = []
-        for a, b in zip(xs[:-1], xs[1:], strict=True):
+        doors: list[tuple[float, float]] = []
+        for a, b in itertools.pairwise(xs):
             if b - a < 1.2:
                 continue
             if rng.random() < 0.85 or not doors:
                 doors.append(_door(rng, p, a, b))
         c.hwall(y_wall, 0.0, w, doors=tuple(doors))
         for k, x in enumerate(xs[1:-1], start=1):
-            between = ()
+            between: tuple[tuple[float, float], ...] = ()
             if rng.random() < 0.35:  # a door between neighbouring rooms (a loop); else a dead end
                 between = (_door(rng, p, ya, yb),)
             c.vwall(x, ya, yb, doors=between)
             del k
-        for a, b in zip(xs[:-1], xs[1:], strict=True):
+        for a, b in itertools.pairwise(xs):
             area = (b - a) * (yb - ya)
             n = int(rng.poisson(p.density * area / 10.0))
             _scatter(c, rng, n, a + 0.5, ya + 0.5, b - 0.5, yb - 0.5, big=1.0)
@@ -145,7 +146,7 @@ def _clutter(rng: np.random.Generator, p: Level) -> _Canvas:
     if rng.random() < 0.6:  # a partition with a door
         x = float(rng.uniform(4.0, 8.0))
         c.vwall(x, 0.0, h, doors=(_door(rng, p, 0.5, h - 0.5),))
-    n = int(round(p.density * w * h / 10.0 * float(rng.uniform(0.85, 1.15))))
+    n = round(p.density * w * h / 10.0 * float(rng.uniform(0.85, 1.15)))
     _scatter(c, rng, n, 0.5, 0.5, w - 0.5, h - 0.5)
     return c
 

@@ -27,6 +27,7 @@ ROS = {
     "diagnostic_msgs",
     "nav_msgs",
     "rosgraph_msgs",
+    "tf2_ros",  # optional (ROS from apt): ros_nodes/frames.py imports it lazily
 }
 DESKTOP = {
     "numpy",

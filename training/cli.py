@@ -16,8 +16,14 @@ from typing import Any
 from aisra.atomic import write_json, write_text
 from aisra.cli import add_command, positive_int, run_cli
 from aisra.errors import AisraError
+from training.esn import ESNClassifier
+from training.models import KIND_KEYS, MODEL_KINDS
 from training.nets import INITS
 from training.params import OPTIMIZERS, PARAM_RULES, check_param, hidden_arg
+from training.temporal import AUGMENTS, DEFAULT_RESET_GAP
+from training.temporal_params import HISTORY_FEATURES, TEMPORAL_RULES, check_temporal
+
+DEFAULT_PATIENCE = 10  # --study: None (the study trained all epochs)
 
 COMMANDS = ("train", "cv", "grid")
 
@@ -32,7 +38,18 @@ def _common(p: argparse.ArgumentParser) -> None:
     m.add_argument("--batch-size", type=positive_int, default=64)
     m.add_argument("--epochs", type=positive_int, default=200)
     m.add_argument("--class-weight", choices=("none", "balanced"), default="none")
-    m.add_argument("--patience", type=positive_int, default=None, help="early stopping epochs")
+    m.add_argument(
+        "--patience",
+        type=positive_int,
+        default=DEFAULT_PATIENCE,
+        help=f"early stopping: stop after this many epochs without a better validation loss and "
+        f"keep the best epoch's weights ({DEFAULT_PATIENCE})",
+    )
+    m.add_argument(
+        "--study",
+        action="store_true",
+        help="the 2019 study's exact setting: no early stopping (all --epochs run)",
+    )
     m.add_argument(
         "--validation-fraction",
         type=float,
@@ -41,8 +58,56 @@ def _common(p: argparse.ArgumentParser) -> None:
         "(default 0.1 for train, 0 for cv/grid)",
     )
     m.add_argument("--threads", type=positive_int, default=1, help="torch threads per fit (1)")
+    _temporal(p)
     g = p.add_argument_group("run")
     g.add_argument("--seed", type=int, default=0, help="seed: same seed, same metrics (0)")
+
+
+def _temporal(p: argparse.ArgumentParser) -> None:
+    k = p.add_argument_group("model kind, memory and augmentation (docs/training.md)")
+    k.add_argument(
+        "--model",
+        choices=MODEL_KINDS,
+        default="mlp",
+        help="mlp: one scan; history: this scan and --window previous ones; esn: an echo state "
+        "network (mlp)",
+    )
+    k.add_argument("--augment", choices=AUGMENTS, default="none", help="mirror: add mirrored scans")
+    k.add_argument(
+        "--reset-gap",
+        type=float,
+        default=DEFAULT_RESET_GAP,
+        help=f"seconds between two scans that start a new sequence ({DEFAULT_RESET_GAP:g})",
+    )
+    k.add_argument("--window", type=positive_int, default=2, help="history: previous scans (2)")
+    k.add_argument("--features", choices=HISTORY_FEATURES, default="stack", help="history")
+    e = p.add_argument_group("echo state network (--model esn)")
+    defaults = ESNClassifier().get_params()
+    for name, typ in ESN_OPTIONS.items():
+        e.add_argument(
+            "--" + name.replace("_", "-"),
+            type=typ,
+            default=defaults[name],
+            help=f"{TEMPORAL_RULES[name]} ({defaults[name]})",
+        )
+
+
+def _pool(text: str) -> int | None:
+    return None if text in ("0", "none") else positive_int(text)
+
+
+ESN_OPTIONS: dict[str, Any] = {
+    "units": positive_int,
+    "leak": float,
+    "spectral_radius": float,
+    "input_scaling": float,
+    "bias_scaling": float,
+    "density": float,
+    "ridge": float,
+    "washout": int,
+    "pool": _pool,
+    "noise": float,
+}
 
 
 def _parallel(p: argparse.ArgumentParser) -> None:
@@ -107,7 +172,7 @@ def model_params(args: argparse.Namespace, validation_fraction: float) -> dict[s
         "batch_size": args.batch_size,
         "epochs": args.epochs,
         "class_weight": None if args.class_weight == "none" else args.class_weight,
-        "patience": args.patience,
+        "patience": None if args.study else args.patience,
         "validation_fraction": vf,
         "seed": args.seed,
         "n_threads": args.threads,
@@ -118,7 +183,19 @@ def model_params(args: argparse.Namespace, validation_fraction: float) -> dict[s
         except ValueError as e:
             flag = FLAGS.get(key, "--" + key.replace("_", "-"))
             raise AisraError(f"{flag}: {e}") from None
-    return params
+    kind = getattr(args, "model", "mlp")
+    temporal = {
+        "augment": None if args.augment == "none" else args.augment,
+        "reset_gap": args.reset_gap,
+        "window": args.window,
+        "features": args.features,
+    } | {name: getattr(args, name) for name in ESN_OPTIONS}
+    for key, value in temporal.items():
+        try:
+            check_temporal(key, value)
+        except ValueError as e:
+            raise AisraError(f"--{key.replace('_', '-')}: {e}") from None
+    return {k: v for k, v in (params | temporal).items() if k in KIND_KEYS[kind]}
 
 
 def cmd_train(args: argparse.Namespace) -> int:
@@ -126,7 +203,14 @@ def cmd_train(args: argparse.Namespace) -> int:
     from training.train import format_summary, train_and_export
 
     ds = load_dataset(args.dataset)
-    report = train_and_export(ds, args.out, model_params(args, 0.1), progress=not args.quiet)
+    params = model_params(args, 0.1)
+    if args.model != "mlp":
+        from training.train_temporal import format_temporal_summary, train_and_export_temporal
+
+        report = train_and_export_temporal(ds, args.out, args.model, params, not args.quiet)
+        print(format_temporal_summary(report, args.out))
+        return 0
+    report = train_and_export(ds, args.out, params, progress=not args.quiet)
     print(format_summary(report, args.out))
     return 0
 
@@ -145,6 +229,7 @@ def cmd_cv(args: argparse.Namespace) -> int:
             grouped=args.groups == "blocks",
             seed=args.seed,
             progress=not args.quiet,
+            kind=args.model,
         )
     result["ran_on"] = where
     print(format_cv(result))
@@ -181,6 +266,7 @@ def cmd_grid(args: argparse.Namespace) -> int:
             resource=args.resource,
             factor=args.factor,
             progress=not args.quiet,
+            kind=args.model,
         )
     shown = table.drop(columns=["mean_fit_seconds"])
     print(shown.to_string(index=False, float_format=lambda v: f"{v:.4f}"))
@@ -203,6 +289,12 @@ def cmd_grid(args: argparse.Namespace) -> int:
     if args.export is not None:
         chosen = {k: v for k, v in best.items() if k != "mean_accuracy"}
         final = model_params(args, 0.1) | chosen
+        if args.model != "mlp":
+            from training.train_temporal import format_temporal_summary, train_and_export_temporal
+
+            report = train_and_export_temporal(ds, args.export, args.model, final, not args.quiet)
+            print(format_temporal_summary(report, args.export))
+            return 0
         report = train_and_export(ds, args.export, final, progress=not args.quiet)
         print(format_summary(report, args.export))
     return 0

@@ -15,8 +15,15 @@ from sklearn.model_selection import (
 
 from aisra.errors import AisraError
 from training.dataset import Dataset, require_train_test
+from training.models import model_pipeline
 from training.parallel import joblib_progress
-from training.train import make_pipeline
+from training.temporal import (
+    DEFAULT_RESET_GAP,
+    SCORE_KEYS,
+    dataset_matrix,
+    make_scorer,
+    sequence_rows,
+)
 
 SCORING = {"accuracy": "accuracy", "macro_f1": "f1_macro", "loss": "neg_log_loss"}
 
@@ -73,45 +80,52 @@ def run_cv(
     grouped: bool = False,
     seed: int = 0,
     progress: bool = True,
+    kind: str = "mlp",
 ) -> dict[str, Any]:
-    """Cross-validate on the train split (the test split stays unseen); per fold and mean ± std."""
+    """Cross-validate on the train split (the test split stays unseen); per fold and mean ± std.
+
+    The rows go in time order with their recording and time (:mod:`training.temporal`), so every
+    kind sees sequences and every fold reports decision-point metrics and the persistence
+    baseline beside accuracy and macro-F1.
+    """
     require_train_test(ds)
-    x, y = ds.x[ds.train], ds.y[ds.train]
+    rows = sequence_rows(ds, ds.train)
+    x, y = dataset_matrix(ds, rows), ds.y[rows]
     groups = train_groups(ds, grouped)
+    if groups is not None:
+        groups = ds.groups[rows]  # type: ignore[index]
     check_folds(y, ds.classes, folds, groups, "train")
+    reset_gap = float(params.get("reset_gap", DEFAULT_RESET_GAP))
     with joblib_progress(folds, "folds", disable=not progress):
         scores = cross_validate(
-            make_pipeline(**params),
+            model_pipeline(kind, params, class_names=ds.classes),
             x,
             y,
             groups=groups,
             cv=splitter(folds, seed, grouped),
-            scoring=SCORING,
+            scoring=make_scorer(reset_gap),
             n_jobs=None,
             error_score="raise",
         )
     per_fold = [
-        {
-            "fold": i + 1,
-            "accuracy": float(scores["test_accuracy"][i]),
-            "macro_f1": float(scores["test_macro_f1"][i]),
-            "loss": float(-scores["test_loss"][i]),
-            "fit_seconds": float(scores["fit_time"][i]),
-        }
+        {"fold": i + 1}
+        | {k: float(scores[f"test_{k}"][i]) for k in SCORE_KEYS}
+        | {"loss": float(-scores["test_loss"][i]), "fit_seconds": float(scores["fit_time"][i])}
         for i in range(folds)
     ]
     summary = {
         k: {
-            "mean": float(np.mean([f[k] for f in per_fold])),
-            "std": float(np.std([f[k] for f in per_fold])),
+            "mean": float(np.nanmean([f[k] for f in per_fold])),
+            "std": float(np.nanstd([f[k] for f in per_fold])),
         }
-        for k in ("accuracy", "macro_f1", "loss")
+        for k in (*SCORE_KEYS, "fit_seconds")
     }
     return {
         "dataset": {"path": str(ds.path), "sha256": ds.sha256, "rows": len(y)},
         "folds": folds,
         "groups": "blocks" if grouped else None,
         "seed": seed,
+        "kind": kind,
         "params": params,
         "per_fold": per_fold,
         "summary": summary,
@@ -131,6 +145,19 @@ def format_cv(result: dict[str, Any]) -> str:
         f"accuracy {s['accuracy']['mean']:.4f} ± {s['accuracy']['std']:.4f}, "
         f"macro-F1 {s['macro_f1']['mean']:.4f} ± {s['macro_f1']['std']:.4f}"
     )
+    if "decision_accuracy" in s:
+        lines.append(
+            f"at decision points ({s['decision_share']['mean']:.1%} of the scans): accuracy "
+            f"{s['decision_accuracy']['mean']:.4f}, macro-F1 {s['decision_macro_f1']['mean']:.4f}; "
+            f"within ±2 scans: accuracy {s['near_decision_accuracy']['mean']:.4f}, macro-F1 "
+            f"{s['near_decision_macro_f1']['mean']:.4f}"
+        )
+        lines.append(
+            f"persistence baseline (the previous scan's label): accuracy "
+            f"{s['persistence_accuracy']['mean']:.4f}, macro-F1 "
+            f"{s['persistence_macro_f1']['mean']:.4f}; within ±2 scans of a decision "
+            f"{s['persistence_near_decision_accuracy']['mean']:.4f}; at decision points 0"
+        )
     return "\n".join(lines)
 
 

@@ -20,6 +20,7 @@ from aisra.errors import AisraError
 from aisra.labels import CLASS_NAMES, order_classes
 from aisra.scan import InvalidValue
 from data_tools.dataset_format import (
+    BAG,
     BLOCK,
     LABEL,
     RANGE_PREFIX,
@@ -27,6 +28,7 @@ from data_tools.dataset_format import (
     SCALER_JSON,
     SPLIT,
     SPLITS,
+    STAMP_NS,
     TEST,
     TRAIN,
     find_table,
@@ -51,6 +53,12 @@ class Dataset:
     scaler: dict[str, Any]
     report: dict[str, Any]
     sha256: str
+    # Where each row sits in time (training.temporal): an integer code per bag (in the order the
+    # bags first appear) and the scan's stamp. A table without the bag/stamp columns is read as
+    # one recording at 10 Hz in row order.
+    recordings: npt.NDArray[np.int64] | None = None
+    stamps_ns: npt.NDArray[np.int64] | None = None
+    bags: list[str] | None = None
 
     @property
     def train(self) -> npt.NDArray[np.bool_]:
@@ -147,6 +155,7 @@ def load_dataset(path: Path | str) -> Dataset:
     groups = None
     if BLOCK in df.columns and pd.api.types.is_integer_dtype(df[BLOCK]):
         groups = df[BLOCK].to_numpy(dtype=np.int64)
+    recordings, stamps_ns, bags = _time_order(df)
     return Dataset(
         path=table,
         x=x,
@@ -159,7 +168,28 @@ def load_dataset(path: Path | str) -> Dataset:
         scaler=scaler,
         report=report.data,
         sha256=sha256_file(table),
+        recordings=recordings,
+        stamps_ns=stamps_ns,
+        bags=bags,
     )
+
+
+def _time_order(
+    df: pd.DataFrame,
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], list[str]]:
+    """Recording codes, stamps and bag names (one 10 Hz recording if the columns are absent)."""
+    n = len(df)
+    if BAG in df.columns:
+        codes, uniques = pd.factorize(df[BAG].astype(str), sort=False)
+        recordings = codes.astype(np.int64)
+        bags = [str(b) for b in uniques]
+    else:
+        recordings, bags = np.zeros(n, dtype=np.int64), ["(one recording)"]
+    if STAMP_NS in df.columns and pd.api.types.is_integer_dtype(df[STAMP_NS]):
+        stamps = df[STAMP_NS].to_numpy(dtype=np.int64)
+    else:
+        stamps = np.arange(n, dtype=np.int64) * 100_000_000
+    return recordings, stamps, bags
 
 
 def require_train_test(ds: Dataset) -> None:

@@ -18,8 +18,7 @@ import torch
 from torch import nn
 
 from aisra import __version__
-from aisra.artifact import MODEL_JSON, MODEL_ONNX, ModelMeta, sha256_file
-from aisra.atomic import atomic_path, write_json
+from aisra.artifact import ModelMeta, write_artifact
 from aisra.errors import ModelError
 from aisra.labels import DEFAULT_VELOCITIES
 from aisra.scan import RANGE_MAX, InvalidValue
@@ -88,26 +87,21 @@ def export_artifact(
         raise ModelError(f"the scaler has {scale.shape[0]} features but the model {beams} beams")
     graph = ExportGraph(mlp, scale, offset)
     data = onnx_bytes(graph, beams)
-    out = Path(out_dir)
     vel = dict(DEFAULT_VELOCITIES) | dict(velocities or {})
-    with atomic_path(out / MODEL_ONNX) as tmp:
-        tmp.write_bytes(data)
-        meta = ModelMeta(
-            classes=list(classes),
-            beams=beams,
-            invalid_value=invalid_value,
-            scaler=scaler,
-            velocities={c: [float(v) for v in vel[c]] for c in classes},
-            onnx_sha256=sha256_file(tmp),
-            training=training or {},
-            metrics=metrics or {},
-            dataset_sha256=dataset_sha256,
-            versions=software_versions(),
-            created=dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
-        )
-        meta.validate(out / MODEL_JSON)
-        write_json(out / MODEL_JSON, meta.to_dict())
-    return meta
+    meta = ModelMeta(
+        classes=list(classes),
+        beams=beams,
+        invalid_value=invalid_value,
+        scaler=scaler,
+        velocities={c: [float(v) for v in vel[c]] for c in classes},
+        onnx_sha256="",
+        training=training or {},
+        metrics=metrics or {},
+        dataset_sha256=dataset_sha256,
+        versions=software_versions(),
+        created=dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+    )
+    return write_artifact(out_dir, data, meta)
 
 
 def torch_probabilities(

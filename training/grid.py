@@ -22,9 +22,11 @@ from sklearn.model_selection import GridSearchCV, HalvingGridSearchCV
 from aisra.errors import AisraError
 from training.cv import check_folds, splitter, train_groups
 from training.dataset import Dataset, require_train_test
+from training.models import KIND_KEYS, model_pipeline
 from training.parallel import joblib_progress
 from training.params import PARAM_RULES, check_param
-from training.train import make_pipeline
+from training.temporal import DEFAULT_RESET_GAP, dataset_matrix, make_scorer, sequence_rows
+from training.temporal_params import TEMPORAL_RULES, check_temporal
 
 STUDY_GRID: dict[str, list[Any]] = {
     "epochs": [100, 150, 200],
@@ -37,13 +39,17 @@ RESOURCES = ("n_samples", "epochs")
 Grid = dict[str, list[Any]]
 
 
-GRID_KEYS: dict[str, str] = dict(PARAM_RULES)
+GRID_KEYS: dict[str, str] = dict(PARAM_RULES) | {
+    k: v for k, v in TEMPORAL_RULES.items() if k != "augment"
+}
 
 
 def _checked_value(key: str, v: Any) -> Any:
     """One grid value of ``key``, normalised (``hidden`` as a tuple, ``"none"`` as null)."""
     if key == "class_weight" and v == "none":
         v = None
+    if key in TEMPORAL_RULES:
+        return check_temporal(key, v)
     return check_param(key, v)
 
 
@@ -107,15 +113,23 @@ def make_search(
     search: str = "exhaustive",
     resource: str = "n_samples",
     factor: int = 3,
+    kind: str = "mlp",
+    class_names: list[str] | None = None,
 ) -> GridSearchCV | HalvingGridSearchCV:
-    """The scikit-learn search over the pipeline; ``n_jobs=None`` so joblib's backend decides."""
-    pipe = make_pipeline(**params)
+    """The scikit-learn search over the pipeline; ``n_jobs=None`` so joblib's backend decides.
+
+    A key the model ``kind`` does not take (an ESN key for the MLP, say) is refused.
+    """
+    unused = sorted(set(grid) - set(KIND_KEYS[kind]))
+    if unused:
+        raise AisraError(f"grid key(s) {', '.join(unused)} do not apply to --model {kind}")
+    pipe = model_pipeline(kind, params, class_names=class_names)
     cv = splitter(folds, seed, grouped)
     if search == "exhaustive":
         return GridSearchCV(
             pipe,
             {f"mlp__{k}": v for k, v in grid.items()},
-            scoring={"accuracy": "accuracy", "loss": "neg_log_loss"},
+            scoring=make_scorer(float(params.get("reset_gap", DEFAULT_RESET_GAP))),
             refit=False,
             cv=cv,
             n_jobs=None,
@@ -157,6 +171,9 @@ def results_table(search: GridSearchCV | HalvingGridSearchCV) -> pd.DataFrame:
     if multi:
         table["mean_loss"] = -np.asarray(r["mean_test_loss"])
         table["std_loss"] = r["std_test_loss"]
+        for key in ("macro_f1", "decision_accuracy", "decision_macro_f1", "persistence_accuracy"):
+            if f"mean_test_{key}" in r:
+                table[f"mean_{key}"] = r[f"mean_test_{key}"]
     table["mean_fit_seconds"] = r["mean_fit_time"]
     if "iter" in r:
         table["iteration"] = r["iter"]
@@ -193,13 +210,22 @@ def run_grid(
     resource: str = "n_samples",
     factor: int = 3,
     progress: bool = True,
+    kind: str = "mlp",
 ) -> tuple[pd.DataFrame, dict[str, Any]]:
-    """Search ``grid`` on the train split; returns the results table and the best parameters."""
+    """Search ``grid`` on the train split; returns the results table and the best parameters.
+
+    The rows go in time order with their recording and time (:mod:`training.temporal`).
+    """
     require_train_test(ds)
-    x, y = ds.x[ds.train], ds.y[ds.train]
+    rows = sequence_rows(ds, ds.train)
+    x, y = dataset_matrix(ds, rows), ds.y[rows]
     groups = train_groups(ds, grouped)
+    if groups is not None:
+        groups = ds.groups[rows]  # type: ignore[index]
     check_folds(y, ds.classes, folds, groups, "train")
-    searcher = make_search(grid, params, folds, seed, grouped, search, resource, factor)
+    searcher = make_search(
+        grid, params, folds, seed, grouped, search, resource, factor, kind, list(ds.classes)
+    )
     total = n_candidates(grid) * folds if search == "exhaustive" else None
     with joblib_progress(total, "grid fits", disable=not progress):
         searcher.fit(x, y, groups=groups)

@@ -38,6 +38,7 @@ from training.estimator import MLPClassifier
 from training.export import export_artifact, torch_probabilities
 from training.metrics import classification_metrics, majority_baseline
 from training.plots import plot_confusion, plot_learning_curves
+from training.temporal import DEFAULT_RESET_GAP, mirror_plain
 
 PARITY_TOLERANCE = 1e-5
 TRAINING_REPORT_JSON = "report.json"  # the model directory's report, not the dataset's
@@ -137,6 +138,17 @@ def training_params(pipe: Pipeline) -> dict[str, Any]:
     }
 
 
+def dataset_frame(report: dict[str, Any]) -> dict[str, Any] | None:
+    """The dataset's ``frame`` (aisra-extract: the grid's base frame, whether the mounting offset
+    was applied, the mountings seen), as ``model.json``'s ``training.frame``; None for a dataset
+    written before it was recorded."""
+    frame = report.get("frame")
+    if not isinstance(frame, dict):
+        return None
+    keys = ("grid", "base_frame", "reprojected", "mountings", "assumed_base")
+    return {k: frame[k] for k in keys if k in frame}
+
+
 def train_and_export(
     ds: Dataset, out: Path | str, params: dict[str, Any], progress: bool = True
 ) -> dict[str, Any]:
@@ -146,9 +158,15 @@ def train_and_export(
     require_train_test(ds)
     xtr, ytr = ds.x[ds.train], ds.y[ds.train]
     xte, yte = ds.x[ds.test], ds.y[ds.test]
+    params = dict(params)
+    augment = params.pop("augment", None)
+    reset_gap = float(params.pop("reset_gap", DEFAULT_RESET_GAP))
+    fit_x, fit_y = xtr, ytr
+    if augment == "mirror":  # each training scan mirrored, with its class mirrored
+        fit_x, fit_y = mirror_plain(xtr, ytr, ds.classes)
     pipe = final_pipeline(ds, **(params | {"verbose": progress}))
     t0 = time.perf_counter()
-    pipe.fit(xtr, ytr)
+    pipe.fit(fit_x, fit_y)
     fit_seconds = time.perf_counter() - t0
     mlp: MLPClassifier = pipe["mlp"]
     classes = [ds.classes[int(c)] for c in mlp.classes_]
@@ -161,7 +179,13 @@ def train_and_export(
             y, mlp.classes_[proba.argmax(axis=1)], classes, proba
         )
     scaler = scaler_to_dict(pipe["scale"].estimator)
-    tparams = training_params(pipe)
+    tparams = training_params(pipe) | {"kind": "mlp", "augment": augment or "none"}
+    if frame := dataset_frame(ds.report):
+        tparams["frame"] = frame  # model.json: the grid is in the base frame; mountings seen
+    from training.train_temporal import sequence_report
+
+    test_pred = mlp.classes_[pipe.predict_proba(xte).argmax(axis=1)]
+    sequence = {"test": sequence_report(ds, ds.test, test_pred, reset_gap)}
     out.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".part", dir=out.parent))
     try:
@@ -192,6 +216,7 @@ def train_and_export(
             "fit_seconds": round(fit_seconds, 3),
             "metrics": metrics,
             "baseline": majority_baseline(ytr, yte, classes),
+            "sequence": sequence,
             "history": mlp.history_,
             "onnx_parity": parity,
             "files": [
@@ -239,6 +264,12 @@ def format_summary(report: dict[str, Any], out: Path | str) -> str:
     ]
     for c, s in m["test"]["per_class"].items():
         lines.append(f"{c:16}{s['precision']:>10.4f}{s['recall']:>10.4f}{s['support']:>9}")
+    if "sequence" in report:
+        from training.train_temporal import format_sequence_lines
+
+        lines += format_sequence_lines(
+            report["sequence"]["test"], m["test"]["accuracy"], m["test"]["macro_f1"]
+        )
     p = report["onnx_parity"]
     lines += [
         "",

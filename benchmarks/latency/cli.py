@@ -58,6 +58,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="seconds at each step of the rate ramp",
     )
     p.add_argument("--no-profile", action="store_true", help="skip the node profile (--ros)")
+    p.add_argument(
+        "--no-temporal",
+        action="store_true",
+        help="skip the rows of the models with memory (history, ESN 200/400/1000 units), "
+        "which are built into DIR/temporal (needs PyTorch)",
+    )
     return p
 
 
@@ -91,7 +97,12 @@ def run(args: argparse.Namespace, argv: Sequence[str]) -> dict[str, Any]:
         "model": {"dir": str(model_dir), "note": model_note},
         "references": REFERENCES,
     }
-    cfg = PerScanConfig(model_dir, args.scans, args.warmup, providers, args.seed)
+    temporal = None
+    if not args.no_temporal and torch_available():
+        from benchmarks.latency.temporal import build_temporal_models
+
+        temporal = build_temporal_models(args.out / "temporal", seed=args.seed)
+    cfg = PerScanConfig(model_dir, args.scans, args.warmup, providers, args.seed, temporal)
     with progress_bar(args.scans, "per scan", unit="scan", quiet=args.quiet) as bar:
         per_scan = run_per_scan(cfg, progress=bar.update)
     add_ratios(per_scan["cases"])
@@ -126,6 +137,10 @@ def run(args: argparse.Namespace, argv: Sequence[str]) -> dict[str, Any]:
         e2e = {"skipped": "not asked for (run with --ros)"}
     result["end_to_end"] = e2e
     result["goals"] = goals(per_scan, e2e)
+    if temporal:
+        from benchmarks.latency.temporal import esn_goal
+
+        result["goals"]["esn400_controller_p50_le_2x_mlp"] = esn_goal(per_scan["cases"])
     info["load_average_end"] = platform_info()["load_average"]
     return result
 

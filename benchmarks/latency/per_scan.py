@@ -35,6 +35,8 @@ class PerScanConfig:
     warmup: int = 500
     providers: Sequence[str] | None = None
     seed: int = 0
+    # Models with memory to time beside the MLP (benchmarks.latency.temporal): {name: dir}.
+    temporal_models: dict[str, Path] | None = None
 
 
 def _controller_case(policy: OnnxPolicy, pool: list) -> Case | str:
@@ -151,6 +153,11 @@ def run_per_scan(
         skipped["controller_step"] = controller
     else:
         cases.append(controller)
+
+    if cfg.temporal_models:
+        from benchmarks.latency.temporal import temporal_cases
+
+        cases += temporal_cases(cfg.temporal_models, scans360)
 
     before, t0 = thread_sched_times(), time.monotonic_ns()
     samples = run_interleaved(cases, cfg.iterations, cfg.warmup, progress=progress)

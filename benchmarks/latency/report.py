@@ -216,7 +216,10 @@ def profile_table(profile: dict[str, Any]) -> list[str]:
 def _goal_line(name: str, g: dict[str, Any]) -> str:
     if g["met"] is None:
         return f"- {name}: not measured"
-    return f"- {name}: {_fmt_us(g['measured_us'])} µs — {'met' if g['met'] else 'NOT met'}"
+    verdict = "met" if g["met"] else "NOT met"
+    if "measured_ratio" in g:
+        return f"- {name}: {g['measured_ratio']:.2f}× — {verdict}"
+    return f"- {name}: {_fmt_us(g['measured_us'])} µs — {verdict}"
 
 
 def markdown(result: dict[str, Any]) -> str:

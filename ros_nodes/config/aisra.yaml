@@ -19,7 +19,7 @@
     linear_scale: 1.0
     # factor on every class's angular velocity
     angular_scale: 1.0
-    # m; a valid return nearer than this in the front sector stops forward motion
+    # m; a valid return nearer than this in the front sector stops forward motion (measured from the laser; from the base origin when laser_x/laser_y are set)
     stop_distance: 0.2
     # rad; half-width of the front sector of the stop zone (0.5236 = 30°)
     stop_half_angle: 0.5235987755982988  # 30°
@@ -39,6 +39,19 @@
     start_enabled: true
     # s between /diagnostics messages (read-only)
     diagnostics_period: 1.0
+    # Where the laser sits on the robot (see docs/node.md, "The laser's mounting"):
+    # the robot's frame: model input and stop zone are in it (TF: base_frame -> scan frame) (read-only)
+    base_frame: "base_link"
+    # take the laser's mounting from TF when tf2_ros can be imported (else laser_*) (read-only)
+    use_tf: true
+    # rad; the laser's yaw in base_frame, CCW (1.5708: its 0 faces the robot's left) (read-only)
+    laser_yaw: 0.0
+    # m; the laser's offset ahead of the base origin (non-zero: returns reprojected) (read-only)
+    laser_x: 0.0
+    # m; the laser's offset to the left of the base origin (non-zero: returns reprojected) (read-only)
+    laser_y: 0.0
+    # the laser is mounted upside down (its scan is mirrored) (read-only)
+    laser_upside_down: false
     # Per-class [linear, angular] overrides of model.json's velocities (doubles, live), e.g.:
     # velocities:
     #   forward: [0.15, 0.0]

@@ -341,6 +341,9 @@ def test_no_bare_sklearn_warning_on_stderr(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert proc.stderr == ""
     notes = [x for x in proc.stdout.splitlines() if x.startswith("note:")]
+    # (the bags have no /tf_static: the frame note, one line, comes last)
+    assert notes[-1].startswith("note: no transform from base_link to the scan frame")
+    notes = notes[:-1]
     assert notes == [
         "note: the block split has 4 folds, more than the scans of right (3): the test share of "
         "such a class is whatever its blocks give"

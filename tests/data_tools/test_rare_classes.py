@@ -57,7 +57,9 @@ def test_no_rare_class_no_note(tmp_path, capsys):
     assert rc == 0
     _, report = load(tmp_path / "o")
     assert report["split"] == {"kind": "stratified", "train_only_classes": {}, "notes": []}
-    assert "note:" not in stdout
+    # The one note is the frame's (the bag has no /tf_static), none about the split.
+    notes = [line for line in stdout.splitlines() if line.startswith("note:")]
+    assert len(notes) == 1 and notes[0].startswith("note: no transform from base_link")
 
 
 @pytest.mark.parametrize("seed", range(8))

@@ -8,6 +8,8 @@ import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+import pytest
+
 import ros_nodes
 
 PKG = Path(ros_nodes.__file__).resolve().parent
@@ -67,3 +69,36 @@ def test_setup_py_builds_the_node_and_core(tmp_path: Path) -> None:
         assert (PKG / data).is_file(), data
     # setup.cfg puts the executable where `ros2 run aisra_ros aisra_node` looks.
     assert "install_scripts=$base/lib/aisra_ros" in (PKG / "setup.cfg").read_text()
+
+
+def test_launch_description_declares_the_documented_arguments() -> None:
+    """Where ROS's launch is installed (apt; launch_ros is not on the package index)."""
+    pytest.importorskip("launch_ros", reason="launch_ros comes with ROS from apt, not from pip")
+    import importlib.util
+
+    from launch import LaunchContext
+    from launch.actions import DeclareLaunchArgument
+    from launch.utilities import perform_substitutions
+
+    spec = importlib.util.spec_from_file_location("aisra_launch", PKG / "launch/aisra.launch.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    description = module.generate_launch_description()
+    args = {
+        e.name: perform_substitutions(LaunchContext(), e.default_value)
+        for e in description.entities
+        if isinstance(e, DeclareLaunchArgument)
+    }
+    assert set(args) == {
+        "model_dir",
+        "params_file",
+        "use_stamped",
+        "scan_topic",
+        "cmd_vel_topic",
+        "namespace",
+        "use_sim_time",
+    }
+    # share/aisra_ros/launch/ → share/aisra_ros/config/aisra.yaml, as installed (and here).
+    assert Path(args["params_file"]) == PKG / "config" / "aisra.yaml"
+    assert args["use_stamped"] == "false" and args["scan_topic"] == "scan"

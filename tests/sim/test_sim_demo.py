@@ -11,7 +11,8 @@ def test_demo_runs_the_whole_pipeline_on_an_unseen_world(tmp_path, capsys) -> No
     out = tmp_path / "demo_out"
     argv = ["--out", str(out), "--train-worlds", "room,clutter:2", "--minutes", "0.5"]
     argv += ["--dagger-worlds", "house", "--dagger-minutes", "0.3", "--drive-minutes", "0.3"]
-    argv += ["--dagger-rounds", "1"]
+    argv += ["--suite-worlds", "gen:clutter:easy:1", "--suite-runs", "1", "--suite-minutes", "0.2"]
+    argv += ["--jobs", "1", "--dagger-rounds", "1"]
     assert main([*argv, "--epochs", "3", "--quiet"]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["test_world"] == "corridor"
@@ -23,6 +24,10 @@ def test_demo_runs_the_whole_pipeline_on_an_unseen_world(tmp_path, capsys) -> No
     assert (out / "model_round1" / "model.onnx").is_file()
     printed = capsys.readouterr().out
     assert "closed-loop score in world 'corridor'" in printed
+    # the short suite at the end: every driver, and the verdict printed
+    assert summary["suite"]["worlds"] == ["gen:clutter:easy:1"]
+    assert set(summary["suite"]["coverage_pct"]) == {"model", "scripted", "explorer", "baseline"}
+    assert "verdict: model" in printed and (out / "suite" / "suite.md").is_file()
     # a re-run starts afresh instead of failing on the bags it wrote before
     assert main([*argv[:-2], "--epochs", "3", "--dagger-rounds", "0", "--quiet"]) == 0
     assert not (out / "model_round1").exists()

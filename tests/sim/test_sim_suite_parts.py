@@ -231,21 +231,26 @@ def test_driving_into_a_walker_is_the_robots_collision() -> None:
 
 
 def test_explorer_remembers_where_it_has_been() -> None:
-    from aisra.scan import ScanGeometry
+    """Its memory is its own state: odometry from its own commands, a map drawn from its scans,
+    the places it has passed; a scan alone does not show it, and reset() forgets it."""
     from sim.explorer import ExplorerDriver
 
-    geometry = ScanGeometry(0.0, 2 * math.pi / 360, 360, 0.12, 3.5)
-    open_scan = np.zeros(360, dtype=np.float32)  # nothing within range: all open
+    world = box_room(6.0, 0.05)
+    sim = Simulator(world, seed=2)
+    sim.pose.x, sim.pose.y, sim.pose.yaw = 3.0, 3.0, 0.0
     d = ExplorerDriver(seed=1)
-    first = d.decide(open_scan, geometry)
-    assert first.name in {"forward", "forward_left", "forward_right", "left", "right"}
-    for _ in range(30):
-        d.decide(open_scan, geometry)
-    # each scan counts its cell twice and the eight round it once: 31 scans
-    assert sum(d.visits.values()) == 31 * 10 and len(d.visits) > 9  # it moved and counted
-    assert math.hypot(d.x, d.y) > 0.5
+    ep = sim.run(d, 30.0)
+    assert ep.interventions == 0
+    # odometry: where it thinks it is at the last scan is where it was, in the frame it
+    # started in (at 3, 3 facing +x)
+    last = ep.trajectory[-1]
+    assert (d.x, d.y) == pytest.approx((last[1] - 3.0, last[2] - 3.0), abs=1e-6)
+    assert d.yaw == pytest.approx(last[3], abs=1e-6)
+    # it has seen the room's walls and passed near a good part of its floor
+    assert (d.occ_hits > 0).sum() > 100
+    assert d.been.sum() * 0.01 > 2.0  # > 2 m² passed near
     d.reset()  # picked up: the memory goes with the old frame
-    assert d.visits == {} and (d.x, d.y) == (0.0, 0.0)
+    assert not d.been.any() and not d.occ_hits.any() and (d.x, d.y) == (0.0, 0.0)
 
 
 def test_explorer_covers_more_than_the_baseline_in_a_house() -> None:
@@ -255,10 +260,10 @@ def test_explorer_covers_more_than_the_baseline_in_a_house() -> None:
 
     world = get_world("house")
     got = {}
-    for driver in (ExplorerDriver(seed=5), BaselineDriver()):
-        ep = Simulator(world, seed=5).run(driver, 240.0)
+    for driver in (ExplorerDriver(seed=3), BaselineDriver()):
+        ep = Simulator(world, seed=3).run(driver, 300.0)
         got[driver.name] = coverage(world, ep.trajectory[:, 1:3])["coverage_pct"]
-    assert got["explorer"] > got["baseline"] + 5
+    assert got["explorer"] > got["baseline"] + 8
 
 
 # --- statistics --------------------------------------------------------------------------------
@@ -295,3 +300,19 @@ def test_paired_comparison_finds_the_known_answer() -> None:
     assert tie["better"] == "tie" and tie["p_wilcoxon"] == 1.0 and tie["mean_diff"] == 0.0
     # unpaired starts would hide it: the spread between starts is far larger than 5
     assert float(np.std(base)) > 5
+
+
+def test_the_explorer_records_joy_like_the_first_teacher(tmp_path: Path) -> None:
+    from aisra.labels import CLASS_NAMES
+    from sim.record import label_counts, record
+    from sim.world import get_world
+
+    episode, recorder = record(
+        get_world("house"), tmp_path / "e.bag", minutes=0.3, seed=2, teacher="explorer"
+    )
+    assert episode.driver == "explorer"
+    counts = label_counts(recorder)
+    assert sum(counts.values()) == recorder.counts["joy"] == recorder.counts["scan"] == 90
+    assert set(counts) <= set(CLASS_NAMES) and counts.get("forward", 0) > 0
+    with pytest.raises(Exception, match="unknown teacher"):
+        record(get_world("house"), tmp_path / "x.bag", minutes=0.1, seed=2, teacher="nobody")

@@ -1,0 +1,65 @@
+"""``make test``'s way into the robot venvs: make each one, run the robot's tests inside it.
+
+Each case is a ROS distribution from the package index on a Python version a robot runs:
+Jazzy on Python 3.10 (Ubuntu 22.04's, as on JetPack 6 with Humble; Humble itself is not on the
+package index) and Kilted on Python 3.12 (Ubuntu 24.04's). ``AISRA_ROBOT_ENVS`` picks others
+(``"jazzy-3.12 kilted-3.12"``). ``scripts/robot_env.py`` makes the venv (numpy, onnxruntime, ROS
+rclpy and messages, pytest; colcon beside it) and runs its ``ROBOT_TESTS`` there: the colcon
+build and DDS run of ``test_robot_install.py`` and the node's own tests that need only the
+robot's libraries. A case skips, saying why, when its Python or its packages cannot be had (no
+package index); ``AISRA_REQUIRE_ROBOT=1`` makes that a failure.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+SCRIPT = REPO / "scripts" / "robot_env.py"
+ENVS = os.environ.get("AISRA_ROBOT_ENVS", "jazzy-3.10 kilted-3.12").split()
+
+pytestmark = [
+    pytest.mark.robot,
+    pytest.mark.slow,
+    pytest.mark.skipif(
+        bool(os.environ.get("AISRA_ROBOT_COLCON")), reason="already inside a robot venv"
+    ),
+]
+
+
+def robot_venv(distro: str, python: str) -> None:
+    """Make (or reuse) the venv; skip the test if its packages cannot be installed."""
+    t0 = time.monotonic()
+    cmd = [sys.executable, str(SCRIPT), "venv", "--distro", distro, "--python", python]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+    if out.returncode != 0:
+        reason = f"robot venv {distro}-py{python} could not be made: {out.stderr.strip()[-600:]}"
+        if os.environ.get("AISRA_REQUIRE_ROBOT") == "1":
+            pytest.fail(reason)
+        pytest.skip(reason)
+    print(f"robot venv {distro}-py{python}: {time.monotonic() - t0:.0f} s")
+
+
+@pytest.mark.parametrize("env", ENVS)
+def test_robot_tests_pass_in_the_robot_venv(env: str, tmp_path: Path) -> None:
+    distro, python = env.split("-")
+    robot_venv(distro, python)
+    report = tmp_path / "report.xml"
+    cmd = [sys.executable, str(SCRIPT), "test", "--distro", distro, "--python", python]
+    out = subprocess.run(
+        [*cmd, "-q", f"--junitxml={report}"], capture_output=True, text=True, timeout=900
+    )
+    tail = (out.stdout + out.stderr)[-6000:]
+    assert out.returncode == 0, tail
+    cases = ET.parse(report).getroot().iter("testcase")
+    install = [c for c in cases if c.get("classname", "").endswith("test_robot_install")]
+    assert len(install) >= 10, tail
+    skipped = [c.get("name") for c in install if c.find("skipped") is not None]
+    assert skipped == [], f"skipped in the robot venv: {skipped}\n{tail}"
