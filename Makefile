@@ -46,6 +46,7 @@ bench: $(STAMP)  # each prints its figures; see README for the full-size runs
 	$(BIN)/python benchmarks/bench_extract.py
 	$(BIN)/python benchmarks/bench_train.py --grid-epoch-scale 0.05
 	$(BIN)/aisra-bench -o bench_out --ros
+	$(BIN)/python benchmarks/bench_suite.py
 
 clean:
 	rm -rf $(VENV) .venv-robot demo_out .pytest_cache .mypy_cache .ruff_cache

@@ -342,6 +342,8 @@ class InferenceNode(Node):
             "low_confidence_events": str(stats.low_confidence),
             "watchdog_events": str(self.watchdog_events),
             "scan_errors": str(self.scan_errors),
+            "model_kind": self.policy.meta.kind,
+            "state_resets": str(self.controller.state_resets),
             "frame_errors": str(self.frame_errors),
             "base_frame": self.settings.base_frame,
             "scan_frame": "" if self._frame is None else self._frame,

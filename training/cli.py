@@ -248,7 +248,7 @@ def cmd_grid(args: argparse.Namespace) -> int:
     from training.parallel import fit_backend
     from training.train import check_out_dir, format_summary, train_and_export
 
-    grid = load_grid(args.grid)
+    grid = load_grid(args.grid, args.model)
     ds = load_dataset(args.dataset)
     if args.export is not None:
         check_out_dir(args.export)

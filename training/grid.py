@@ -34,6 +34,12 @@ STUDY_GRID: dict[str, list[Any]] = {
     "optimizer": ["adam", "rmsprop"],
     "batch_size": [32, 64, 128],
 }
+# The default grid of --model esn: one reservoir pass and one ridge solve per candidate.
+ESN_GRID: dict[str, list[Any]] = {
+    "ridge": [0.01, 1.0, 100.0],
+    "leak": [0.1, 0.3, 0.7],
+    "spectral_radius": [0.5, 0.9],
+}
 SEARCHES = ("exhaustive", "halving")
 RESOURCES = ("n_samples", "epochs")
 Grid = dict[str, list[Any]]
@@ -79,10 +85,11 @@ def check_grid(raw: Any, source: str | Path = "grid") -> Grid:
     return grid
 
 
-def load_grid(path: Path | str | None) -> Grid:
-    """The grid in a YAML or JSON file (``.json`` is read as JSON), or the study's grid."""
+def load_grid(path: Path | str | None, kind: str = "mlp") -> Grid:
+    """The grid in a YAML or JSON file (``.json`` is read as JSON), or the default grid: the
+    study's (``mlp``, ``history``) or :data:`ESN_GRID`."""
     if path is None:
-        return {k: list(v) for k, v in STUDY_GRID.items()}
+        return {k: list(v) for k, v in (ESN_GRID if kind == "esn" else STUDY_GRID).items()}
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")
@@ -142,6 +149,8 @@ def make_search(
         epochs = grid.get("epochs", [params.get("epochs", 200)])
         grid = {k: v for k, v in grid.items() if k != "epochs"}
         kwargs = {"resource": "mlp__epochs", "max_resources": max(epochs)}
+        if kind == "esn":
+            raise AisraError("--resource epochs: an ESN has no epochs; use --resource n_samples")
     elif resource != "n_samples":
         raise AisraError(f"unknown resource {resource!r}; choose from {', '.join(RESOURCES)}")
     return HalvingGridSearchCV(
@@ -233,6 +242,7 @@ def run_grid(
 
 
 __all__ = [
+    "ESN_GRID",
     "GRID_KEYS",
     "RESOURCES",
     "SEARCHES",

@@ -281,8 +281,11 @@ def make_scorer(reset_gap: float = DEFAULT_RESET_GAP) -> Callable[..., dict[str,
         proba = estimator.predict_proba(X)
         classes = estimator.classes_
         pred = classes[proba.argmax(axis=1)]
-        m = report_metrics(np.asarray(X), np.asarray(y), pred, classes, reset_gap)
-        m["loss"] = -float(log_loss(y, proba, labels=classes))
+        labels = np.union1d(classes, np.asarray(y))  # a test class the fold did not train on
+        m = report_metrics(np.asarray(X), np.asarray(y), pred, labels, reset_gap)
+        full = np.zeros((len(proba), len(labels)))
+        full[:, np.searchsorted(labels, classes)] = proba
+        m["loss"] = -float(log_loss(y, np.clip(full, 1e-15, 1.0), labels=labels))
         return {k: m[k] for k in SCORE_KEYS}
 
     return score

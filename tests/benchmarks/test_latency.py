@@ -38,6 +38,11 @@ PER_SCAN_CASES = {
     "pipeline_numpy",
     "pipeline_torch",
     "controller_step",
+    # models with memory (benchmarks.latency.temporal), the state carried from scan to scan
+    "controller_history",
+    "controller_esn200",
+    "controller_esn400",
+    "controller_esn1000",
 }
 
 
@@ -93,6 +98,12 @@ def test_default_run_has_every_figure_positive_and_ordered(default_run):
         cases["pipeline_ort_1t"]["p99_us"]
     )
     assert result["goals"]["e2e_200hz_p99_le_2ms"]["met"] is None
+    esn_goal = result["goals"]["esn400_controller_p50_le_2x_mlp"]
+    assert esn_goal["measured_ratio"] == pytest.approx(
+        cases["controller_esn400"]["p50_us"] / cases["controller_step"]["p50_us"]
+    )
+    # a bigger reservoir costs more per scan
+    assert cases["controller_esn1000"]["p50_us"] > cases["controller_esn200"]["p50_us"]
 
 
 def test_default_model_is_the_360_184_184_3_network_and_runtimes_agree(default_run):

@@ -204,3 +204,16 @@ def test_grid_over_esn_parameters(
     code = main(["grid", str(memory_dataset), "-o", str(tmp_path / "b"), "--grid", str(bad)])
     assert code == 2
     assert "units do not apply to --model mlp" in capsys.readouterr().err
+
+
+def test_scorer_copes_with_a_test_class_the_fold_never_trained_on() -> None:
+    from training.temporal import make_scorer
+
+    x, labels = labeled_scans(90, BEAMS, ("forward", "left", "right"), seed=0)
+    y = np.array([{"forward": 0, "left": 1, "right": 2}[c] for c in labels])
+    X = with_meta(x, np.zeros(90), np.arange(90) * 0.1)
+    train = y != 2
+    pipe = model_pipeline("esn", {"units": 30, "pool": 12, "washout": 0}).fit(X[train], y[train])
+    scores = make_scorer()(pipe, X, y)
+    assert np.isfinite(scores["loss"]) and scores["loss"] < 0
+    assert scores["accuracy"] <= train.mean() + 1e-9  # class 2 is never predicted
