@@ -35,7 +35,7 @@ from torch.utils.data import DataLoader, TensorDataset
 
 from harness.synthetic import labeled_scans
 from training.estimator import make_optimizer, torch_threads, train_epoch
-from training.grid import STUDY_GRID, best_params, make_search
+from training.grid import STUDY_GRID, best_params, fit_search, make_search
 from training.nets import MLP
 from training.parallel import fit_backend
 
@@ -165,7 +165,7 @@ def grid_figures(args: argparse.Namespace) -> dict[str, Any]:
         searcher = make_search(grid, base, args.grid_folds, seed=0, search=search)
         t0 = time.perf_counter()
         with fit_backend(args.jobs):
-            searcher.fit(xs, labels)
+            fit_search(searcher, xs, labels)
         wall = time.perf_counter() - t0
         best = best_params(searcher)
         picks[search] = {k: v for k, v in best.items() if k != "mean_accuracy"}

@@ -69,6 +69,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--suite-minutes", type=float, default=4.0, help="simulated minutes per run")
     p.add_argument("--jobs", type=int, default=2, help="processes for the suite")
     p.add_argument("--epochs", type=int, default=40)
+    p.add_argument(
+        "--patience",
+        type=int,
+        default=0,
+        help="early stopping for aisra-train (0: train all --epochs, the study's setting, which "
+        "the demo's figures use; the validation rows of a shuffled split are near copies of "
+        "training rows, so they make a weak stopping signal)",
+    )
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     return p
@@ -135,6 +143,7 @@ def run_demo(args: argparse.Namespace) -> int:
         dataset, model = out / f"dataset_round{r}", out / f"model_round{r}"
         _run(f"extract round {r}", extract, ["bag", *bags, "-o", str(dataset), *quiet], timings)
         argv = [str(dataset), "-o", str(model), "--epochs", str(args.epochs), "--seed", "0"]
+        argv += ["--patience", str(args.patience)] if args.patience > 0 else ["--study"]
         _run(f"train round {r}", train, [*argv, *quiet], timings)
         if r == rounds:
             break

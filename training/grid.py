@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -237,8 +238,26 @@ def run_grid(
     )
     total = n_candidates(grid) * folds if search == "exhaustive" else None
     with joblib_progress(total, "grid fits", disable=not progress):
-        searcher.fit(x, y, groups=groups)
+        fit_search(searcher, x, y, groups)
     return results_table(searcher), best_params(searcher)
+
+
+def fit_search(
+    searcher: GridSearchCV | HalvingGridSearchCV,
+    x: Any,
+    y: Any,
+    groups: Any = None,
+) -> GridSearchCV | HalvingGridSearchCV:
+    """``searcher.fit`` without scikit-learn's warning about non-finite test scores.
+
+    The decision-point columns are NaN for a fold with no decision point (a shuffled or very
+    short fold); that is what NaN means there, and the results table shows it. The refit
+    metric, accuracy, is always finite.
+    """
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="One or more of the test scores are non-finite")
+        searcher.fit(x, y, groups=groups)
+    return searcher
 
 
 __all__ = [
@@ -249,6 +268,7 @@ __all__ = [
     "STUDY_GRID",
     "best_params",
     "check_grid",
+    "fit_search",
     "load_grid",
     "make_search",
     "n_candidates",
