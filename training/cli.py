@@ -16,11 +16,17 @@ from typing import Any
 from aisra.atomic import write_json, write_text
 from aisra.cli import add_command, positive_int, run_cli
 from aisra.errors import AisraError
+from training.augment_dropout import (
+    AUGMENT_PARTS,
+    DEFAULT_DROPOUT_PROFILE,
+    DropoutAugment,
+    parse_augment,
+)
 from training.esn import ESNClassifier
 from training.models import KIND_KEYS, MODEL_KINDS
 from training.nets import INITS
 from training.params import OPTIMIZERS, PARAM_RULES, check_param, hidden_arg
-from training.temporal import AUGMENTS, DEFAULT_RESET_GAP
+from training.temporal import DEFAULT_RESET_GAP
 from training.temporal_params import HISTORY_FEATURES, TEMPORAL_RULES, check_temporal
 
 DEFAULT_PATIENCE = 10  # --study: None (the study trained all epochs)
@@ -72,7 +78,25 @@ def _temporal(p: argparse.ArgumentParser) -> None:
         help="mlp: one scan; history: this scan and --window previous ones; esn: an echo state "
         "network (mlp)",
     )
-    k.add_argument("--augment", choices=AUGMENTS, default="none", help="mirror: add mirrored scans")
+    k.add_argument(
+        "--augment",
+        default="none",
+        metavar="none|" + ",".join(AUGMENT_PARTS),
+        help="mirror: add mirrored scans; dropout (train, --model mlp): add scans with the "
+        "invalid returns of --dropout-profile; both: mirror,dropout",
+    )
+    k.add_argument(
+        "--dropout-profile",
+        default=DEFAULT_DROPOUT_PROFILE,
+        metavar="NAME|PATH",
+        help=f"laser profile the dropout masks are drawn from ({DEFAULT_DROPOUT_PROFILE})",
+    )
+    k.add_argument(
+        "--dropout-copies",
+        type=positive_int,
+        default=1,
+        help="masked copies of each training scan (1)",
+    )
     k.add_argument(
         "--reset-gap",
         type=float,
@@ -185,7 +209,7 @@ def model_params(args: argparse.Namespace, validation_fraction: float) -> dict[s
             raise AisraError(f"{flag}: {e}") from None
     kind = getattr(args, "model", "mlp")
     temporal = {
-        "augment": None if args.augment == "none" else args.augment,
+        "augment": "mirror" if "mirror" in augment_parts(args) else None,
         "reset_gap": args.reset_gap,
         "window": args.window,
         "features": args.features,
@@ -196,6 +220,24 @@ def model_params(args: argparse.Namespace, validation_fraction: float) -> dict[s
         except ValueError as e:
             raise AisraError(f"--{key.replace('_', '-')}: {e}") from None
     return {k: v for k, v in (params | temporal).items() if k in KIND_KEYS[kind]}
+
+
+def augment_parts(args: argparse.Namespace) -> tuple[str, ...]:
+    """``--augment`` as its parts; dropout only where it is implemented (train, mlp)."""
+    try:
+        parts = parse_augment(args.augment)
+    except ValueError as e:
+        raise AisraError(str(e)) from None
+    if "dropout" in parts and (args.command != "train" or getattr(args, "model", "mlp") != "mlp"):
+        raise AisraError("--augment dropout is implemented for 'train' with --model mlp only")
+    return parts
+
+
+def dropout_augment(args: argparse.Namespace) -> DropoutAugment | None:
+    """The ``--augment dropout`` settings (None without it); the masks' seed is ``--seed``."""
+    if "dropout" not in augment_parts(args):
+        return None
+    return DropoutAugment.from_profile(args.dropout_profile, args.seed, args.dropout_copies)
 
 
 def cmd_train(args: argparse.Namespace) -> int:
@@ -210,7 +252,9 @@ def cmd_train(args: argparse.Namespace) -> int:
         report = train_and_export_temporal(ds, args.out, args.model, params, not args.quiet)
         print(format_temporal_summary(report, args.out))
         return 0
-    report = train_and_export(ds, args.out, params, progress=not args.quiet)
+    report = train_and_export(
+        ds, args.out, params, progress=not args.quiet, dropout=dropout_augment(args)
+    )
     print(format_summary(report, args.out))
     return 0
 

@@ -43,10 +43,15 @@ def software_versions() -> dict[str, str]:
     }
 
 
-def onnx_bytes(graph: nn.Module, beams: int) -> bytes:
-    """The ONNX serialisation of ``graph`` with a dynamic batch axis."""
+def torch_to_onnx(
+    graph: nn.Module,
+    example: tuple[torch.Tensor, ...],
+    input_names: list[str],
+    output_names: list[str],
+    dynamic_shapes: tuple[dict[int, Any], ...] | None = None,
+) -> bytes:
+    """The ONNX serialisation of ``graph`` (PyTorch's dynamo exporter, its chatter silenced)."""
     graph = graph.eval()
-    example = (torch.zeros(2, beams, dtype=torch.float32),)
     buf = io.BytesIO()
     quiet = logging.getLogger("torch.onnx")
     level = quiet.level
@@ -56,9 +61,9 @@ def onnx_bytes(graph: nn.Module, beams: int) -> bytes:
         program = torch.onnx.export(
             graph,
             example,
-            input_names=[INPUT_NAME],
-            output_names=[OUTPUT_NAME],
-            dynamic_shapes=({0: torch.export.Dim("batch")},),
+            input_names=input_names,
+            output_names=output_names,
+            dynamic_shapes=dynamic_shapes,
             dynamo=True,
             verbose=False,
         )
@@ -66,6 +71,44 @@ def onnx_bytes(graph: nn.Module, beams: int) -> bytes:
         program.save(buf)  # type: ignore[arg-type]
     quiet.setLevel(level)
     return buf.getvalue()
+
+
+def onnx_bytes(graph: nn.Module, beams: int) -> bytes:
+    """The ONNX serialisation of ``graph`` with a dynamic batch axis."""
+    example = (torch.zeros(2, beams, dtype=torch.float32),)
+    batch = ({0: torch.export.Dim("batch")},)
+    return torch_to_onnx(graph, example, [INPUT_NAME], [OUTPUT_NAME], batch)
+
+
+def artifact_meta(
+    *,
+    classes: list[str],
+    beams: int,
+    scaler: dict[str, Any],
+    invalid_value: InvalidValue = RANGE_MAX,
+    velocities: Mapping[str, tuple[float, float] | list[float]] | None = None,
+    training: dict[str, Any] | None = None,
+    metrics: dict[str, Any] | None = None,
+    dataset_sha256: str | None = None,
+    **fields: Any,
+) -> ModelMeta:
+    """``model.json`` for a freshly trained model (versions and time filled in; the SHA-256 is
+    set when :func:`aisra.artifact.write_artifact` writes it). ``fields``: e.g. kind, state."""
+    vel = dict(DEFAULT_VELOCITIES) | dict(velocities or {})
+    return ModelMeta(
+        classes=list(classes),
+        beams=beams,
+        invalid_value=invalid_value,
+        scaler=scaler,
+        velocities={c: [float(v) for v in vel[c]] for c in classes},
+        onnx_sha256="",
+        training=training or {},
+        metrics=metrics or {},
+        dataset_sha256=dataset_sha256,
+        versions=software_versions(),
+        created=dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+        **fields,
+    )
 
 
 def export_artifact(
@@ -87,19 +130,15 @@ def export_artifact(
         raise ModelError(f"the scaler has {scale.shape[0]} features but the model {beams} beams")
     graph = ExportGraph(mlp, scale, offset)
     data = onnx_bytes(graph, beams)
-    vel = dict(DEFAULT_VELOCITIES) | dict(velocities or {})
-    meta = ModelMeta(
-        classes=list(classes),
+    meta = artifact_meta(
+        classes=classes,
         beams=beams,
-        invalid_value=invalid_value,
         scaler=scaler,
-        velocities={c: [float(v) for v in vel[c]] for c in classes},
-        onnx_sha256="",
-        training=training or {},
-        metrics=metrics or {},
+        invalid_value=invalid_value,
+        velocities=velocities,
+        training=training,
+        metrics=metrics,
         dataset_sha256=dataset_sha256,
-        versions=software_versions(),
-        created=dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
     )
     return write_artifact(out_dir, data, meta)
 
@@ -114,4 +153,11 @@ def torch_probabilities(
         return graph(torch.as_tensor(np.asarray(x, dtype=np.float32))).numpy()
 
 
-__all__ = ["export_artifact", "onnx_bytes", "software_versions", "torch_probabilities"]
+__all__ = [
+    "artifact_meta",
+    "export_artifact",
+    "onnx_bytes",
+    "software_versions",
+    "torch_probabilities",
+    "torch_to_onnx",
+]

@@ -17,11 +17,6 @@ MLP in PyTorch).
 
 from __future__ import annotations
 
-import contextlib
-import datetime as dt
-import io
-import logging
-import warnings
 from pathlib import Path
 from typing import Any
 
@@ -33,17 +28,14 @@ from torch import nn
 
 from aisra.artifact import ModelMeta, write_artifact
 from aisra.errors import AisraError
-from aisra.labels import DEFAULT_VELOCITIES
 from aisra.policy import OnnxPolicy
 from aisra.scan import InvalidValue
 from data_tools.scaler import scaler_arrays
 from training.esn import ESNClassifier
-from training.export import software_versions
+from training.export import INPUT_NAME, OUTPUT_NAME, artifact_meta, torch_to_onnx
 from training.history import SequenceMLP
 from training.temporal import segment_starts, split_meta
 
-INPUT_NAME = "ranges"
-OUTPUT_NAME = "probabilities"
 STATE_IN = "state"
 STATE_OUT = "state_out"
 # Largest |Δp| allowed between onnxruntime (float32, state carried) and the reference. The ESN's
@@ -126,24 +118,7 @@ def step_graph(kind: str, estimator: Any, scaler: dict[str, Any]) -> tuple[nn.Mo
 
 def step_onnx_bytes(graph: nn.Module, beams: int, state_shape: list[int]) -> bytes:
     example = (torch.zeros(1, beams), torch.zeros(*state_shape))
-    buf = io.BytesIO()
-    quiet = logging.getLogger("torch.onnx")
-    level = quiet.level
-    quiet.setLevel(logging.ERROR)
-    with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
-        warnings.simplefilter("ignore")
-        program = torch.onnx.export(
-            graph,
-            example,
-            input_names=[INPUT_NAME, STATE_IN],
-            output_names=[OUTPUT_NAME, STATE_OUT],
-            dynamo=True,
-            verbose=False,
-        )
-        assert program is not None
-        program.save(buf)  # type: ignore[arg-type]
-    quiet.setLevel(level)
-    return buf.getvalue()
+    return torch_to_onnx(graph, example, [INPUT_NAME, STATE_IN], [OUTPUT_NAME, STATE_OUT])
 
 
 def export_step_artifact(
@@ -162,19 +137,18 @@ def export_step_artifact(
     """Write the step graph and its ``model.json`` (kind, state shape, reset rules)."""
     graph, shape = step_graph(kind, estimator, scaler)
     data = step_onnx_bytes(graph, beams, shape)
-    vel = dict(DEFAULT_VELOCITIES)
-    meta = ModelMeta(
-        classes=list(classes),
+    if kind == "esn":  # where aisra.readout finds the readout it adapts on line
+        readout = {"weights": "W_out", "bias": "b_out", "features": STATE_OUT}
+        readout["temperature"] = float(getattr(estimator, "temperature_", 1.0))
+        training = (training or {}) | {"readout": readout}
+    meta = artifact_meta(
+        classes=classes,
         beams=beams,
-        invalid_value=invalid_value,
         scaler=scaler,
-        velocities={c: [float(v) for v in vel[c]] for c in classes},
-        onnx_sha256="",
-        training=training or {},
-        metrics=metrics or {},
+        invalid_value=invalid_value,
+        training=training,
+        metrics=metrics,
         dataset_sha256=dataset_sha256,
-        versions=software_versions(),
-        created=dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
         kind=kind,
         state={
             "input": STATE_IN,

@@ -18,6 +18,7 @@ import os
 import shutil
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -33,6 +34,7 @@ from aisra.errors import AisraError
 from aisra.policy import OnnxPolicy
 from data_tools.dataset_format import SCALER_JSON
 from data_tools.scaler import scaler_from_dict, scaler_to_dict
+from training.augment_dropout import DropoutAugment, dropout_rows, invalid_fill
 from training.dataset import Dataset, require_train_test
 from training.estimator import MLPClassifier
 from training.export import export_artifact, torch_probabilities
@@ -150,9 +152,17 @@ def dataset_frame(report: dict[str, Any]) -> dict[str, Any] | None:
 
 
 def train_and_export(
-    ds: Dataset, out: Path | str, params: dict[str, Any], progress: bool = True
+    ds: Dataset,
+    out: Path | str,
+    params: dict[str, Any],
+    progress: bool = True,
+    dropout: DropoutAugment | None = None,
 ) -> dict[str, Any]:
-    """Fit the pipeline on the train split, evaluate, export ``out``; return the report dict."""
+    """Fit the pipeline on the train split, evaluate, export ``out``; return the report dict.
+
+    ``dropout`` (``--augment dropout``) adds masked copies of the training rows, after the
+    mirrored ones (:mod:`training.augment_dropout`); the test rows are never masked.
+    """
     out = Path(out)
     check_out_dir(out)
     require_train_test(ds)
@@ -164,6 +174,11 @@ def train_and_export(
     fit_x, fit_y = xtr, ytr
     if augment == "mirror":  # each training scan mirrored, with its class mirrored
         fit_x, fit_y = mirror_plain(xtr, ytr, ds.classes)
+    dropout_info = None
+    if dropout is not None:  # masked copies of every training row, labels unchanged
+        fill = invalid_fill(ds.invalid_value, ds.report, ds.x)
+        fit_x, fit_y, dropout_info = dropout_rows(fit_x, fit_y, dropout, fill)
+        augment = f"{augment},dropout" if augment else "dropout"
     pipe = final_pipeline(ds, **(params | {"verbose": progress}))
     t0 = time.perf_counter()
     pipe.fit(fit_x, fit_y)
@@ -180,15 +195,16 @@ def train_and_export(
         )
     scaler = scaler_to_dict(pipe["scale"].estimator)
     tparams = training_params(pipe) | {"kind": "mlp", "augment": augment or "none"}
+    if dropout_info is not None:
+        tparams["dropout"] = dropout_info
     if frame := dataset_frame(ds.report):
         tparams["frame"] = frame  # model.json: the grid is in the base frame; mountings seen
     from training.train_temporal import sequence_report
 
     test_pred = mlp.classes_[pipe.predict_proba(xte).argmax(axis=1)]
     sequence = {"test": sequence_report(ds, ds.test, test_pred, reset_gap)}
-    out.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".part", dir=out.parent))
-    try:
+
+    def export(staging: Path) -> dict[str, Any]:
         export_artifact(
             mlp.model_,
             staging,
@@ -197,13 +213,56 @@ def train_and_export(
             scaler=scaler,
             invalid_value=ds.invalid_value,
             training=tparams,
-            metrics={
-                s: {k: m[k] for k in ("n", "accuracy", "macro_f1", "loss")}
-                for s, m in metrics.items()
-            },
+            metrics=model_json_metrics(metrics),
             dataset_sha256=ds.sha256,
         )
-        parity = parity_check(staging, pipe, scaler, xte)
+        return parity_check(staging, pipe, scaler, xte)
+
+    return write_model_dir(
+        out,
+        ds,
+        classes,
+        export,
+        tparams=tparams,
+        fit_seconds=fit_seconds,
+        metrics=metrics,
+        sequence=sequence,
+        baseline=majority_baseline(ytr, yte, classes),
+        history=mlp.history_,
+    )
+
+
+def model_json_metrics(metrics: dict[str, Any]) -> dict[str, Any]:
+    """The headline figures of each split, as ``model.json`` keeps them."""
+    return {s: {k: m[k] for k in ("n", "accuracy", "macro_f1", "loss")} for s, m in metrics.items()}
+
+
+def write_model_dir(
+    out: Path,
+    ds: Dataset,
+    classes: list[str],
+    export: Callable[[Path], dict[str, Any]],
+    *,
+    tparams: dict[str, Any],
+    fit_seconds: float,
+    metrics: dict[str, Any],
+    sequence: dict[str, Any],
+    baseline: dict[str, Any],
+    history: dict[str, Any] | None,
+) -> dict[str, Any]:
+    """Assemble the model directory in a hidden staging folder and publish it as ``out``.
+
+    ``export(staging)`` writes ``model.onnx`` + ``model.json`` and returns its parity check; then
+    the training report, the confusion matrix (CSV, PNG) and the learning curves (PNG, when
+    there is a ``history``) join them. Returns the report.
+    """
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".part", dir=out.parent))
+    try:
+        parity = export(staging)
+        files = [MODEL_ONNX, MODEL_JSON, TRAINING_REPORT_JSON, CONFUSION_CSV, CONFUSION_PNG]
+        if history is not None:
+            files.append(CURVES_PNG)
         report = {
             "dataset": {
                 "path": str(ds.path),
@@ -215,23 +274,17 @@ def train_and_export(
             "training": tparams,
             "fit_seconds": round(fit_seconds, 3),
             "metrics": metrics,
-            "baseline": majority_baseline(ytr, yte, classes),
+            "baseline": baseline,
             "sequence": sequence,
-            "history": mlp.history_,
+            "history": history,
             "onnx_parity": parity,
-            "files": [
-                MODEL_ONNX,
-                MODEL_JSON,
-                TRAINING_REPORT_JSON,
-                CONFUSION_CSV,
-                CONFUSION_PNG,
-                CURVES_PNG,
-            ],
+            "files": files,
         }
         confusion = metrics["test"]["confusion"]
         write_text(staging / CONFUSION_CSV, confusion_csv(confusion, classes))
         plot_confusion(confusion, classes, staging / CONFUSION_PNG)
-        plot_learning_curves(mlp.history_, staging / CURVES_PNG)
+        if history is not None:
+            plot_learning_curves(history, staging / CURVES_PNG)
         write_json(staging / TRAINING_REPORT_JSON, report)
         publish(staging, out)
     finally:

@@ -9,8 +9,6 @@ the dataset's train-split ``scaler.json``. The export is the one-step graph with
 
 from __future__ import annotations
 
-import shutil
-import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -18,25 +16,18 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from aisra.artifact import MODEL_JSON, MODEL_ONNX
-from aisra.atomic import write_json, write_text
 from aisra.errors import AisraError
 from data_tools.scaler import scaler_to_dict
 from training.dataset import Dataset, require_train_test
 from training.metrics import classification_metrics, majority_baseline
 from training.models import model_pipeline
-from training.plots import plot_confusion, plot_learning_curves
 from training.temporal import dataset_matrix, report_metrics, sequence_rows
 from training.temporal_export import export_step_artifact, sequence_parity
 from training.train import (
-    CONFUSION_CSV,
-    CONFUSION_PNG,
-    CURVES_PNG,
-    TRAINING_REPORT_JSON,
     check_out_dir,
-    confusion_csv,
     dataset_scaler,
-    publish,
+    model_json_metrics,
+    write_model_dir,
 )
 
 
@@ -102,9 +93,8 @@ def train_and_export_temporal(
         metrics[split] = classification_metrics(y, pred, classes, proba)
         sequence[split] = report_metrics(X, y, pred, labels, float(est.reset_gap))
     tparams = _training_params(kind, est)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".part", dir=out.parent))
-    try:
+
+    def export(staging: Path) -> dict[str, Any]:
         export_step_artifact(
             kind,
             est,
@@ -114,45 +104,23 @@ def train_and_export_temporal(
             scaler=scaler,
             invalid_value=ds.invalid_value,
             training=tparams,
-            metrics={
-                s: {k: m[k] for k in ("n", "accuracy", "macro_f1", "loss")}
-                for s, m in metrics.items()
-            }
-            | {f"{s}_sequence": v for s, v in sequence.items()},
+            metrics=model_json_metrics(metrics) | {f"{s}_sequence": v for s, v in sequence.items()},
             dataset_sha256=ds.sha256,
         )
-        parity = sequence_parity(staging, pipe, kind, Xte)
-        files = [MODEL_ONNX, MODEL_JSON, TRAINING_REPORT_JSON, CONFUSION_CSV, CONFUSION_PNG]
-        history = getattr(est, "history_", None)
-        if history is not None:
-            files.append(CURVES_PNG)
-        report = {
-            "dataset": {
-                "path": str(ds.path),
-                "sha256": ds.sha256,
-                "classes": classes,
-                "train": ds.class_counts(ds.train),
-                "test": ds.class_counts(ds.test),
-            },
-            "training": tparams,
-            "fit_seconds": round(fit_seconds, 3),
-            "metrics": metrics,
-            "sequence": sequence,
-            "baseline": majority_baseline(ytr, yte, classes),
-            "history": history,
-            "onnx_parity": parity,
-            "files": files,
-        }
-        confusion = metrics["test"]["confusion"]
-        write_text(staging / CONFUSION_CSV, confusion_csv(confusion, classes))
-        plot_confusion(confusion, classes, staging / CONFUSION_PNG)
-        if history is not None:
-            plot_learning_curves(history, staging / CURVES_PNG)
-        write_json(staging / TRAINING_REPORT_JSON, report)
-        publish(staging, out)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
-    return report
+        return sequence_parity(staging, pipe, kind, Xte)
+
+    return write_model_dir(
+        out,
+        ds,
+        classes,
+        export,
+        tparams=tparams,
+        fit_seconds=fit_seconds,
+        metrics=metrics,
+        sequence=sequence,
+        baseline=majority_baseline(ytr, yte, classes),
+        history=getattr(est, "history_", None),
+    )
 
 
 def format_sequence_lines(seq: dict[str, float], model_acc: float, model_f1: float) -> list[str]:
