@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -36,3 +38,14 @@ def synthetic_model(
 @pytest.fixture(scope="session")
 def synthetic_policy(synthetic_model: Path) -> OnnxPolicy:
     return OnnxPolicy(synthetic_model)
+
+
+@pytest.fixture(scope="module")
+def client(node: Any) -> Iterator[Any]:
+    """A connected :class:`harness.client.ScanClient` for the module's ``node`` fixture (a module
+    whose node needs another client — stamped, remapped, with /clock — defines its own)."""
+    from harness.client import ScanClient
+
+    with ScanClient() as c:
+        c.wait_connected()
+        yield c

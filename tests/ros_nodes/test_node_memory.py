@@ -46,13 +46,6 @@ def node(esn_model: Path, tmp_path_factory: pytest.TempPathFactory) -> Iterator[
         yield n
 
 
-@pytest.fixture(scope="module")
-def client(node: NodeProcess) -> Iterator[ScanClient]:
-    with ScanClient() as c:
-        c.wait_connected()
-        yield c
-
-
 def classes_of(client: ScanClient, rows: list[np.ndarray]) -> list[str]:
     out = []
     for r in rows:

@@ -41,13 +41,6 @@ def node(config_yaml: Path, tmp_path_factory: pytest.TempPathFactory) -> Iterato
         yield n
 
 
-@pytest.fixture(scope="module")
-def client(node: NodeProcess) -> Iterator[ScanClient]:
-    with ScanClient() as c:
-        c.wait_connected()
-        yield c
-
-
 def forward_scene() -> np.ndarray:
     """The robot's forward scene (an obstacle 20° left of its ahead), as the yawed laser sees it."""
     return class_ranges("forward", BASE, np.random.default_rng(4))

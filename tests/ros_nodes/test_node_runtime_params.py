@@ -42,13 +42,6 @@ def node(
         yield n
 
 
-@pytest.fixture(scope="module")
-def client(node: NodeProcess) -> Iterator[ScanClient]:
-    with ScanClient() as c:
-        c.wait_connected()
-        yield c
-
-
 @contextmanager
 def parameters(client: ScanClient, values: dict[str, Any]) -> Iterator[None]:
     """Set ``values`` (each must be accepted) for the block, then set the old values back."""

@@ -40,13 +40,6 @@ def node(
         yield n
 
 
-@pytest.fixture(scope="module")
-def client(node: NodeProcess) -> Iterator[ScanClient]:
-    with ScanClient() as c:
-        c.wait_connected()
-        yield c
-
-
 def scan(name: str, geometry: ScanGeometry = G360, seed: int = 2) -> np.ndarray:
     return class_ranges(name, geometry, np.random.default_rng(seed))
 
