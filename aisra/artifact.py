@@ -66,6 +66,12 @@ class ModelMeta:
             raise ModelError(
                 f"schema_version is {version!r}, this AISRA reads version {SCHEMA_VERSION}", path
             )
+        if d.get("kind") in FORWARD_MODEL_KINDS:
+            raise ModelError(
+                f"this is a forward model of the laser (kind {d['kind']!r}), not a policy: give "
+                "it as forward_model_dir",
+                path,
+            )
         known = set(cls.__dataclass_fields__)
         missing = [
             k
@@ -104,6 +110,9 @@ class ModelMeta:
 # and its state, and returns the probabilities and the new state (see aisra.policy).
 MODEL_KINDS: tuple[str, ...] = ("mlp", "history", "esn")
 STATEFUL_KINDS: tuple[str, ...] = ("history", "esn")
+# The kinds of a forward model of the laser (aisra.forward): model.json files a policy loader
+# refuses by name.
+FORWARD_MODEL_KINDS: tuple[str, ...] = ("forward_copy", "forward_rigid", "forward_esn")
 # model.json "state": the graph's state input/output names, the state's shape, how it starts
 # ("zeros"; "repeat_scan": the first scan after a reset, repeated) and the stamp gap in seconds
 # beyond which the state is reset.

@@ -19,6 +19,10 @@ Per scan (:meth:`Controller.step`):
 5. The stop zone: if any *valid raw* return (:func:`aisra.scan.valid_returns`) within
    ``stop_half_angle`` of straight ahead is nearer than ``stop_distance``, forward motion is
    suppressed (linear ≤ 0), reason :data:`STOP_ZONE`. Backing away and turning stay allowed.
+6. The blind front (:mod:`aisra.front_blind`): when at least ``front_blind_share`` of the stop
+   sector's raw returns are invalid for ``front_blind_scans`` scans in a row, ``front_blind``
+   ``slow`` scales forward motion by ``front_blind_scale`` and ``stop`` suppresses it, reason
+   :data:`FRONT_BLIND`; ``free`` (the default) does nothing.
 
 "Straight ahead" is the geometry's angle 0: pass a geometry in the robot's base frame
 (:meth:`aisra.mounting.Mounting.geometry`) and both the model input and the stop zone are the
@@ -40,6 +44,16 @@ import numpy as np
 import numpy.typing as npt
 
 from aisra.errors import AisraError, ScanError
+from aisra.front_blind import (
+    DEFAULT_FRONT_BLIND_SCALE,
+    DEFAULT_FRONT_BLIND_SCANS,
+    DEFAULT_FRONT_BLIND_SHARE,
+    FRONT_BLIND,
+    FRONT_BLIND_MODES,
+    FrontBlind,
+    check_front_blind,
+    invalid_share,
+)
 from aisra.labels import BURGER_MAX_ANGULAR, BURGER_MAX_LINEAR, CLASS_NAMES
 from aisra.mounting import nearest_ahead
 from aisra.scan import TWO_PI, ScanGeometry, valid_returns
@@ -55,7 +69,8 @@ STOP_ZONE = "stop_zone"
 LOW_CONFIDENCE = "low_confidence"
 UNUSABLE_SCAN = "unusable_scan"
 STOPPED = "stopped"  # Controller.stop(): watchdog, disengage
-REASONS: tuple[str, ...] = (STOP_ZONE, LOW_CONFIDENCE, UNUSABLE_SCAN, STOPPED)
+REASONS: tuple[str, ...] = (STOP_ZONE, LOW_CONFIDENCE, UNUSABLE_SCAN, STOPPED, FRONT_BLIND)
+FrontBlindMode = Literal["free", "slow", "stop"]
 
 DEFAULT_STOP_DISTANCE = 0.20  # m
 DEFAULT_STOP_HALF_ANGLE = math.radians(30.0)  # rad
@@ -78,6 +93,11 @@ class ControlConfig:
     linear_scale: float = 1.0
     angular_scale: float = 1.0
     velocities: Mapping[str, tuple[float, float]] = field(default_factory=dict)
+    # A mostly invalid stop sector (aisra.front_blind): free, slow or stop.
+    front_blind: FrontBlindMode = "free"
+    front_blind_share: float = DEFAULT_FRONT_BLIND_SHARE  # of the stop sector's beams invalid
+    front_blind_scale: float = DEFAULT_FRONT_BLIND_SCALE  # slow: factor on forward speed
+    front_blind_scans: int = DEFAULT_FRONT_BLIND_SCANS  # consecutive blind scans before it acts
 
     def validate(self) -> None:
         """Raise :class:`AisraError` naming the first setting that cannot be used."""
@@ -114,6 +134,9 @@ class ControlConfig:
                 )
             if len(v) != 2 or not all(isinstance(x, int | float) and math.isfinite(x) for x in v):
                 raise AisraError(f"velocity override for {name!r} must be [linear, angular]")
+        check_front_blind(
+            self.front_blind, self.front_blind_share, self.front_blind_scale, self.front_blind_scans
+        )
 
 
 class Decision(NamedTuple):
@@ -140,6 +163,7 @@ class ControlStats:
     unusable: int = 0
     stop_zone: int = 0
     low_confidence: int = 0
+    front_blind: int = 0  # commands the front_blind setting slowed or stopped
 
 
 _NO_PROBABILITIES = np.zeros(0, dtype=np.float32)
@@ -181,6 +205,7 @@ class Controller:
         self._filled = 0
         self._next = 0
         self._last = (0.0, 0.0)
+        self._blind = FrontBlind()
         # A model with memory (aisra.policy.StepState): its state starts afresh here (node
         # start), on reset() (watchdog, re-enable) and when the scan stamps jump.
         self._stateful = bool(getattr(policy, "stateful", False))
@@ -218,6 +243,9 @@ class Controller:
         if not np.isfinite(probs).all():
             return self._unusable()
         nearest = self._nearest_front(r, geometry)
+        self._blind.update(
+            invalid_share(r, geometry, self._front_beams(geometry)), self.config.front_blind_share
+        )
         top = int(probs.argmax())
         if probs[top] < self.config.min_confidence:
             self.stats.low_confidence += 1
@@ -239,6 +267,14 @@ class Controller:
         if nearest < self.config.stop_distance and linear > 0.0:
             self.stats.stop_zone += 1
             linear, reason = 0.0, STOP_ZONE
+        else:
+            c = self.config
+            linear, blind = self._blind.limit(
+                linear, c.front_blind, c.front_blind_scale, c.front_blind_scans
+            )
+            if blind:
+                self.stats.front_blind += 1
+                reason = FRONT_BLIND
         self._last = (linear, angular)
         name = self.classes[cls] if cls >= 0 else ""
         return Decision(linear, angular, cls, name, probs, reason, nearest)
@@ -277,6 +313,11 @@ class Controller:
         sector = ranges[front.beams]
         return float(np.where(valid_returns(sector, geometry), sector, np.inf).min())
 
+    def _front_beams(self, geometry: ScanGeometry) -> npt.NDArray[np.intp]:
+        """The sensor beams within ``stop_half_angle`` of straight ahead (cached per geometry)."""
+        front = self._masks.get(geometry)
+        return (front if front is not None else self._front_mask(geometry)).beams
+
     def _front_mask(self, geometry: ScanGeometry) -> _FrontBeams:
         angles = geometry.angle_min + np.arange(geometry.count) * geometry.angle_increment
         wrapped = np.abs(np.mod(angles + math.pi, TWO_PI) - math.pi)
@@ -309,8 +350,9 @@ class Controller:
     # -- the watchdog and the enable switch -------------------------------------------------
 
     def reset(self) -> None:
-        """Forget the vote window, the held command and a stateful model's memory (counters
-        stay)."""
+        """Forget the vote window, the held command, the count of blind scans and a stateful
+        model's memory (counters stay)."""
+        self._blind.reset()
         self._filled = 0
         self._next = 0
         self._last = (0.0, 0.0)
@@ -340,6 +382,8 @@ class Controller:
 
 
 __all__ = [
+    "FRONT_BLIND",
+    "FRONT_BLIND_MODES",
     "LOW_CONFIDENCE",
     "REASONS",
     "STOPPED",

@@ -44,11 +44,14 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import LaserScan
 from std_srvs.srv import SetBool
 
+from aisra.artifact import read_meta
 from aisra.control import UNUSABLE_SCAN, Controller, Decision
 from aisra.errors import AisraError
 from aisra.labels import CLASS_NAMES
 from aisra.policy import OnnxPolicy
+from aisra.readout import AdaptivePolicy, adaptable
 from aisra.scan import ScanGeometry
+from ros_nodes import ride_through
 from ros_nodes.frames import (
     UNKNOWN_FRAME,
     FrameMounting,
@@ -68,6 +71,7 @@ from ros_nodes.params import (
 )
 from ros_nodes.prediction import prediction_msg
 from ros_nodes.stats import LatencyWindow
+from ros_nodes.teleop import Teleop
 
 
 class InferenceNode(Node):
@@ -77,7 +81,18 @@ class InferenceNode(Node):
         super().__init__(NODE_NAME, **node_kwargs)
         self.settings = self._declare_and_read()
         s = self.settings
-        self.policy = OnnxPolicy(s.model_dir, s.providers, s.intra_op_threads)
+        self.policy = (
+            AdaptivePolicy(
+                s.model_dir,
+                s.providers,
+                s.intra_op_threads,
+                forgetting=s.adapt_forgetting,
+                alpha=s.adapt_alpha,
+                max_drift=s.adapt_max_drift,
+            )
+            if adaptable(read_meta(s.model_dir))
+            else OnnxPolicy(s.model_dir, s.providers, s.intra_op_threads)
+        )
         self.controller = Controller(self.policy, s.control)
         self.sha256 = self.policy.meta.onnx_sha256
         self.enabled = s.start_enabled
@@ -116,8 +131,11 @@ class InferenceNode(Node):
         # scan_timeout after that while none arrive).
         self.watchdog = self.create_timer(s.scan_timeout, self._on_watchdog)
         self.diagnostics_timer = self.create_timer(s.diagnostics_period, self._on_diagnostics)
+        # Riding through a laser dropout on predicted scans (off unless forward_model_dir).
+        self.ride = ride_through.setup(self)
 
         self._warn_unused_overrides(s)
+        self.teleop = Teleop(self)  # teleop input, learning from it: ros_nodes.teleop
         # Registered after declaring, so it sees only run-time sets.
         self.add_on_set_parameters_callback(self._on_set_parameters)
         cmd_kind = "TwistStamped" if s.use_stamped else "Twist"
@@ -188,6 +206,7 @@ class InferenceNode(Node):
     def _apply(self, s: NodeSettings) -> None:
         """Swap in new settings (only the live ones can differ from the current ones)."""
         self.controller.reconfigure(s.control)
+        self.teleop.configure(s)
         if s.scan_timeout != self.settings.scan_timeout:
             self.watchdog.timer_period_ns = round(s.scan_timeout * 1e9)
             self.watchdog.reset()
@@ -260,12 +279,20 @@ class InferenceNode(Node):
                 throttle_duration_sec=5.0,
             )
             decision = self.controller.stop(UNUSABLE_SCAN)
-        if self.enabled:
+        person = self.teleop.command(decision)
+        if person is not None:
+            if self.settings.teleop_forward:  # else a twist_mux forwards the person's command
+                self._publish_cmd(person[0], person[1], msg.header.stamp)
+        elif self.enabled:
             self._publish_cmd(decision.linear, decision.angular, msg.header.stamp)
         # Latency: scan callback to command published (the prediction is bookkeeping).
         self._latency.add(time.perf_counter_ns() - t0)
+        if person is not None:
+            self.teleop.learn(decision)  # after publishing: learning never delays a command
         self._window_scans += 1
         self._window_unusable += decision.reason == UNUSABLE_SCAN
+        if self.ride is not None:
+            self.ride.on_scan(r, decision, person)
         if self.prediction_pub.get_subscription_count() > 0:
             self.prediction_pub.publish(
                 prediction_msg(decision, msg.header.stamp, self.policy.classes, self.sha256)
@@ -293,6 +320,8 @@ class InferenceNode(Node):
     # -- watchdog, enable, diagnostics -----------------------------------------------------
 
     def _on_watchdog(self) -> None:
+        if self.ride is not None and self.ride.holds_watchdog():
+            return  # driving on predicted scans, within the blind horizon
         if not self.watchdog_tripped:
             self.watchdog_tripped = True
             self.watchdog_events += 1
@@ -340,6 +369,7 @@ class InferenceNode(Node):
             "scans_rejected": str(stats.unusable),
             "stop_zone_events": str(stats.stop_zone),
             "low_confidence_events": str(stats.low_confidence),
+            "front_blind_events": str(stats.front_blind),
             "watchdog_events": str(self.watchdog_events),
             "scan_errors": str(self.scan_errors),
             "model_kind": self.policy.meta.kind,
@@ -356,7 +386,9 @@ class InferenceNode(Node):
             "model_sha256": self.sha256,
             "classes": ",".join(self.policy.classes),
             "providers": ",".join(self.policy.providers),
-        }
+        } | self.teleop.diagnostics()
+        if self.ride is not None:
+            values |= self.ride.diagnostics()
         status = DiagnosticStatus(
             level=level, name=DIAGNOSTIC_NAME, message=message, hardware_id=self.sha256
         )

@@ -17,8 +17,14 @@ from typing import Any
 
 from aisra.control import DEFAULT_STOP_DISTANCE, DEFAULT_STOP_HALF_ANGLE, ControlConfig
 from aisra.errors import AisraError
+from aisra.front_blind import (
+    DEFAULT_FRONT_BLIND_SCALE,
+    DEFAULT_FRONT_BLIND_SCANS,
+    DEFAULT_FRONT_BLIND_SHARE,
+)
 from aisra.labels import BURGER_MAX_ANGULAR, BURGER_MAX_LINEAR, CLASS_NAMES
 from aisra.mounting import IDENTITY, Mounting, MountingError
+from ros_nodes.adapt_params import check_adapt
 
 ParamValue = bool | int | float | str | list[str] | list[float]
 
@@ -88,6 +94,27 @@ TABLE: tuple[ParamSpec, ...] = (
         limits=(0.0, math.inf),
     ),
     ParamSpec(
+        "forward_model_dir",
+        "",
+        "a forward model of the laser (aisra.forward): ride through scan dropouts on predicted "
+        "scans ('' = off: the watchdog alone)",
+        read_only=True,
+    ),
+    ParamSpec(
+        "blind_horizon",
+        1.0,
+        "s; at most this much driving on predicted scans per dropout, then stop (hard bound)",
+        read_only=True,
+        limits=(0.0, 10.0),
+    ),
+    ParamSpec(
+        "blind_speed_scale",
+        0.5,
+        "factor on both velocities while driving on predicted scans",
+        read_only=True,
+        limits=(0.0, 1.0),
+    ),
+    ParamSpec(
         "min_confidence",
         0.0,
         "below this top probability the node stops or holds",
@@ -111,6 +138,30 @@ TABLE: tuple[ParamSpec, ...] = (
         BURGER_MAX_ANGULAR,
         "rad/s; |angular| is clamped to this",
         limits=(0.0, math.inf),
+    ),
+    ParamSpec(
+        "front_blind",
+        "free",
+        "a mostly invalid stop sector: 'free' (drive on), 'slow' (scale forward speed by "
+        "front_blind_scale) or 'stop' (no forward motion)",
+    ),
+    ParamSpec(
+        "front_blind_share",
+        DEFAULT_FRONT_BLIND_SHARE,
+        "share of the stop sector's beams that must be invalid for the front to count as blind",
+        limits=(0.0, 1.0),
+    ),
+    ParamSpec(
+        "front_blind_scale",
+        DEFAULT_FRONT_BLIND_SCALE,
+        "front_blind 'slow': factor on forward speed while the front is blind",
+        limits=(0.0, 1.0),
+    ),
+    ParamSpec(
+        "front_blind_scans",
+        DEFAULT_FRONT_BLIND_SCANS,
+        "consecutive blind scans before front_blind acts",
+        limits=(1, INT64_MAX),
     ),
     ParamSpec(
         "start_enabled", True, "drive from start-up (else wait for ~/enable)", read_only=True
@@ -158,6 +209,70 @@ TABLE: tuple[ParamSpec, ...] = (
         False,
         "the laser is mounted upside down (its scan is mirrored)",
         read_only=True,
+    ),
+    # Teleop and learning from corrections (docs/node.md, "Learning from corrections").
+    ParamSpec(
+        "teleop_topic",
+        "teleop_cmd_vel",
+        "the person's Twist (TwistStamped with teleop_stamped) while they drive; '' = none",
+        read_only=True,
+    ),
+    ParamSpec("teleop_stamped", False, "teleop_topic carries TwistStamped", read_only=True),
+    ParamSpec(
+        "joy_topic",
+        "",
+        "sensor_msgs/Joy topic (e.g. 'joy') for joystick teleop; '' = none",
+        read_only=True,
+    ),
+    ParamSpec(
+        "joy_deadman_button",
+        0,
+        "index of the Joy button that must be held while the person drives",
+        limits=(0, INT64_MAX),
+    ),
+    ParamSpec(
+        "joy_axis_linear", 1, "Joy axis for linear.x (1.0: max_linear)", limits=(0, INT64_MAX)
+    ),
+    ParamSpec(
+        "joy_axis_angular", 0, "Joy axis for angular.z (1.0: max_angular)", limits=(0, INT64_MAX)
+    ),
+    ParamSpec(
+        "teleop_timeout",
+        0.5,
+        "s after the person's last command that they still drive (the model is overridden)",
+        limits=(0.0, math.inf),
+    ),
+    ParamSpec(
+        "teleop_forward",
+        True,
+        "publish the person's command on cmd_vel (false: a twist_mux does; stay silent)",
+    ),
+    ParamSpec("teleop_stop_zone", True, "the stop zone also stops the person's forward motion"),
+    ParamSpec("adapt", False, "learn the readout from the person's commands (RLS; ~/adapt)"),
+    ParamSpec(
+        "adapt_forgetting",
+        0.999,
+        "RLS forgetting factor λ; remembers about 1/(1-λ) corrections (1.0: never forgets)",
+        limits=(0.0, 1.0),
+    ),
+    ParamSpec(
+        "adapt_alpha",
+        1.0,
+        "RLS P0 = I/alpha: larger keeps the readout nearer the exported one",
+        read_only=True,
+        limits=(0.0, math.inf),
+    ),
+    ParamSpec("adapt_classes", "", "comma-separated classes that may be learned ('' = all)"),
+    ParamSpec(
+        "adapt_max_drift",
+        1.0,
+        "refuse updates taking |W - W_exported| / |W_exported| beyond this (.inf: no cap)",
+        limits=(0.0, math.inf),
+    ),
+    ParamSpec(
+        "adapt_save_dir",
+        "",
+        "where ~/save writes the adapted model ('' = <model_dir>-adapted-<UTC time>)",
     ),
 )
 
@@ -215,6 +330,21 @@ class NodeSettings:
     use_tf: bool
     control: ControlConfig
     mounting: Mounting = IDENTITY  # from laser_yaw, laser_x, laser_y, laser_upside_down
+    teleop_topic: str = "teleop_cmd_vel"
+    teleop_stamped: bool = False
+    joy_topic: str = ""
+    joy_deadman_button: int = 0
+    joy_axis_linear: int = 1
+    joy_axis_angular: int = 0
+    teleop_timeout: float = 0.5
+    teleop_forward: bool = True
+    teleop_stop_zone: bool = True
+    adapt: bool = False
+    adapt_forgetting: float = 0.999
+    adapt_alpha: float = 1.0
+    adapt_classes: str = ""
+    adapt_max_drift: float = 1.0
+    adapt_save_dir: str = ""
 
 
 def read_settings(
@@ -239,6 +369,9 @@ def read_settings(
     for name in ("scan_timeout", "diagnostics_period"):
         if not (math.isfinite(v[name]) and v[name] > 0.0):
             raise AisraError(f"parameter {name} must be a positive number of seconds")
+    for name, high in (("blind_horizon", 10.0), ("blind_speed_scale", 1.0)):  # ride_through
+        if not (math.isfinite(v[name]) and 0.0 <= v[name] <= high):
+            raise AisraError(f"parameter {name} must be between 0 and {high:g}")
     if v["intra_op_threads"] < 0:
         raise AisraError("parameter intra_op_threads must be ≥ 0")
     try:
@@ -259,6 +392,7 @@ def read_settings(
         control.validate()
     except AisraError as e:
         raise AisraError(f"parameter {e}") from None
+    check_adapt(v)
     return NodeSettings(
         **{f.name: v[f.name] for f in fields(NodeSettings) if f.name in v},
         control=control,

@@ -107,6 +107,10 @@ def build_parser() -> argparse.ArgumentParser:
     from sim.profile_cli import add_profile_command
 
     add_profile_command(sub)
+
+    from sim.adapt_cli import add_adapt_command
+
+    add_adapt_command(sub)
     return p
 
 

@@ -23,196 +23,37 @@ and independently a beam reports a **spurious far return**, uniform in
 ``[spurious_min_m, spurious_max_m]``, with probability ``spurious_share``, whatever it saw.
 
 :func:`draw_masks` gives invalid-return masks (dead sectors + field) for any beam layout
-without a world: what a training augmentation needs.
+without a world: what a training augmentation needs. The model and the mask drawing live in
+:mod:`data_tools.masks` (so that training need not import the simulator); this module re-exports
+them and adds the dark surfaces.
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
-from statistics import NormalDist
-
 import numpy as np
-import numpy.typing as npt
 
-BoolArray = npt.NDArray[np.bool_]
-FloatArray = npt.NDArray[np.float64]
+# The masks (dead sectors and latent field) are drawn by data_tools.masks, the one
+# implementation that the training augmentation (aisra-train --augment dropout) uses too.
+from data_tools.masks import (
+    BoolArray,
+    DropoutModel,
+    DropoutProcess,
+    FloatArray,
+    dead_at,
+    draw_masks,
+    share_at,
+)
 
-_NORMAL = NormalDist()
-
-
-@dataclass(frozen=True)
-class DropoutModel:
-    """The parameters the simulated laser draws its invalid returns from (see the module)."""
-
-    name: str = "clean"
-    # dropout share by bearing: share[k] at bearing start_deg + k·step_deg (nearest wins)
-    bearing_start_deg: float = 0.0
-    bearing_step_deg: float = 1.0
-    dropout_by_bearing: tuple[float, ...] = ()
-    time_correlation: float = 0.0  # ρ of the AR(1) latent field, scan to scan
-    bearing_correlation_deg: float = 0.0  # σ of the Gaussian kernel along bearing (0: white)
-    flicker: float = 0.0  # share of the field's variance that is beam by beam (white)
-    dead_sectors_deg: tuple[tuple[float, float], ...] = ()
-    dark_share: float = 0.0
-    dark_range_m: float = 0.0
-    dark_tile_m: float = 0.4
-    dark_seed: int = 0
-    spurious_share: float = 0.0
-    spurious_min_m: float = 2.0
-    spurious_max_m: float = 3.5
-    noise_std: float | None = None  # m; None keeps the LaserConfig's
-
-    @property
-    def has_field(self) -> bool:
-        return any(p > 0 for p in self.dropout_by_bearing)
-
-    @property
-    def is_clean(self) -> bool:
-        return (
-            not self.has_field
-            and not self.dead_sectors_deg
-            and self.dark_share <= 0
-            and self.spurious_share <= 0
-        )
-
-
-def _wrap_deg(a: FloatArray) -> FloatArray:
-    return (np.asarray(a, dtype=np.float64) + 180.0) % 360.0 - 180.0
-
-
-def share_at(model: DropoutModel, bearings_deg: FloatArray) -> FloatArray:
-    """``dropout_by_bearing`` at each bearing: the nearest tabulated bearing, on the circle.
-
-    Bearings outside the table's field of view (a profile from a 180° laser on a 360° one) take
-    the table's mean.
-    """
-    shares = np.asarray(model.dropout_by_bearing, dtype=np.float64)
-    b = np.asarray(bearings_deg, dtype=np.float64)
-    if shares.size == 0:
-        return np.zeros(b.shape)
-    table = model.bearing_start_deg + model.bearing_step_deg * np.arange(shares.size)
-    diff = np.abs(_wrap_deg(b[:, None] - table[None, :]))
-    nearest = diff.argmin(axis=1)
-    out = shares[nearest]
-    outside = diff[np.arange(b.size), nearest] > abs(model.bearing_step_deg)
-    return np.where(outside, float(shares.mean()), out)
-
-
-def dead_at(model: DropoutModel, bearings_deg: FloatArray) -> BoolArray:
-    """Whether each bearing falls in a dead sector (``[start, end]`` degrees, on the circle)."""
-    b = _wrap_deg(bearings_deg)
-    dead = np.zeros(b.shape, dtype=bool)
-    for lo, hi in model.dead_sectors_deg:
-        width = (hi - lo) % 360.0 if hi - lo < 360.0 else 360.0
-        dead |= _wrap_deg(b - lo) % 360.0 <= width + 1e-9
-    return dead
-
-
-def _kernel(beams: int, step_deg: float, sigma_deg: float, flicker: float = 0.0) -> FloatArray:
-    """Taps ``-h..h`` of a Gaussian kernel along the beams (truncated at 1e-4 of its peak) plus a
-    share ``flicker`` of its variance on the beam itself, with unit sum of squares."""
-    if sigma_deg <= 0 or beams < 2:
-        return np.ones(1)
-    h = min(beams // 2, math.ceil(4.3 * sigma_deg / abs(step_deg)))
-    lag = np.arange(-h, h + 1) * abs(step_deg)
-    k = np.exp(-0.5 * (lag / sigma_deg) ** 2)
-    k *= math.sqrt(max(1.0 - flicker, 0.0) / float((k * k).sum()))
-    k[h] += math.sqrt(max(flicker, 0.0))
-    return np.asarray(k / math.sqrt(float((k * k).sum())), dtype=np.float64)
-
-
-class DropoutProcess:
-    """The dead sectors and the latent field of ``model`` on beams at ``angles`` (rad)."""
-
-    def __init__(self, model: DropoutModel, angles: npt.ArrayLike) -> None:
-        a = np.asarray(angles, dtype=np.float64).ravel()
-        self.model = model
-        self.beams = a.size
-        deg = np.degrees(a)
-        self.dead: BoolArray = dead_at(model, deg)
-        p = np.clip(share_at(model, deg), 0.0, 1.0)
-        thr = [math.inf if q <= 0 else -math.inf if q >= 1 else _NORMAL.inv_cdf(1 - q) for q in p]
-        self.threshold: FloatArray = np.asarray(thr, dtype=np.float64)
-        self.active = model.has_field and self.beams > 0
-        step = float(np.degrees(np.median(np.diff(a)))) if self.beams > 1 else 1.0
-        self._taps = _kernel(self.beams, step, model.bearing_correlation_deg, model.flicker)
-        self._half = (self._taps.size - 1) // 2
-        circ = np.zeros(max(self.beams, 1))
-        np.add.at(circ, np.arange(-self._half, self._half + 1) % max(self.beams, 1), self._taps)
-        self._kfft = np.fft.rfft(circ)  # the same kernel, circular, for many scans at once
-        self._white = self._taps.size == 1
-        rho = min(max(model.time_correlation, 0.0), 0.9999)
-        self.rho = rho
-        self._innov = math.sqrt(1.0 - rho * rho)
-        self.z: FloatArray | None = None
-
-    def _noise(self, rng: np.random.Generator, n: int | None = None) -> FloatArray:
-        shape = (self.beams,) if n is None else (n, self.beams)
-        e = rng.standard_normal(shape)
-        if self._white:
-            return e
-        if n is None:  # one scan: a direct circular convolution is faster than the FFT
-            h = self._half
-            wrapped = np.concatenate([e[self.beams - h :], e, e[:h]]) if h else e
-            return np.convolve(wrapped, self._taps, mode="valid")
-        return np.fft.irfft(np.fft.rfft(e, axis=-1) * self._kfft, n=self.beams, axis=-1)
-
-    def draw(self, rng: np.random.Generator) -> BoolArray:
-        """The next scan's invalid mask (dead sectors and field; not the dark surfaces)."""
-        if not self.active:
-            return self.dead
-        e = self._noise(rng)
-        self.z = e if self.z is None else self.rho * self.z + self._innov * e
-        return self.dead | (self.z > self.threshold)
-
-    def draw_many(self, n: int, rng: np.random.Generator) -> BoolArray:
-        """``n`` consecutive scans' masks, ``(n, beams)``, continuing the process."""
-        out = np.empty((n, self.beams), dtype=bool)
-        if not self.active:
-            out[:] = self.dead
-            return out
-        e = self._noise(rng, n)
-        z = self.z
-        for i in range(n):
-            z = e[i] if z is None else self.rho * z + self._innov * e[i]
-            out[i] = z > self.threshold
-        self.z = z
-        return out | self.dead
-
-    def reset(self) -> None:
-        self.z = None
-
-
-def draw_masks(
-    model: DropoutModel,
-    n: int,
-    *,
-    beams: int = 360,
-    angle_min: float = 0.0,
-    angle_increment: float | None = None,
-    seed: int | np.random.Generator = 0,
-    sequence: int = 0,
-) -> BoolArray:
-    """``n`` invalid-return masks ``(n, beams)`` (True = invalid) from ``model``'s dead sectors
-    and latent field, for a laser with that beam layout (angles in radians; default: the full
-    circle). ``sequence`` > 0 draws independent runs of that many consecutive scans (persistent
-    within a run); 0 draws one run of ``n``. The same seed gives the same masks.
-    """
-    inc = 2.0 * math.pi / beams if angle_increment is None else angle_increment
-    angles = angle_min + inc * np.arange(beams)
-    rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
-    proc = DropoutProcess(model, angles)
-    if sequence <= 0:
-        return proc.draw_many(n, rng)
-    parts = []
-    done = 0
-    while done < n:
-        proc.reset()
-        k = min(sequence, n - done)
-        parts.append(proc.draw_many(k, rng))
-        done += k
-    return np.concatenate(parts) if parts else np.zeros((0, beams), dtype=bool)
+__all__ = [
+    "BoolArray",
+    "DropoutModel",
+    "DropoutProcess",
+    "FloatArray",
+    "dark_grid",
+    "dead_at",
+    "draw_masks",
+    "share_at",
+]
 
 
 def dark_grid(occupied: BoolArray, resolution: float, model: DropoutModel) -> BoolArray:

@@ -22,6 +22,9 @@ import numpy as np
 import numpy.typing as npt
 
 from aisra.errors import AisraError
+from data_tools.masks import BadProfile as _Bad
+from data_tools.masks import _map, _num
+from data_tools.masks import parse_model as _parse_model
 from sim.dropout import DropoutModel, DropoutProcess
 
 if TYPE_CHECKING:
@@ -652,92 +655,7 @@ def save_profile(p: LaserProfile, path: Path | str) -> Path:
     return path
 
 
-class _Bad(Exception):
-    pass
-
-
-def _num(v: Any, what: str, lo: float = -math.inf, hi: float = math.inf) -> float:
-    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-        raise _Bad(f"{what} must be a number, got {v!r}")
-    if not lo <= v <= hi:
-        raise _Bad(f"{what} must be in [{lo:g}, {hi:g}], got {v!r}")
-    return float(v)
-
-
-def _map(v: Any, what: str, keys: set[str]) -> dict[str, Any]:
-    if v is None:
-        return {}
-    if not isinstance(v, dict):
-        raise _Bad(f"{what} must be a mapping, got {type(v).__name__}")
-    unknown = sorted(set(map(str, v)) - keys)
-    if unknown:
-        raise _Bad(f"unknown key {unknown[0]!r} in {what} (known: {', '.join(sorted(keys))})")
-    return v
-
-
-def _parse_model(v: Any, name: str) -> DropoutModel:
-    keys = {
-        "dead_sectors_deg",
-        "dropout_by_bearing",
-        "time_correlation",
-        "bearing_correlation_deg",
-        "flicker",
-        "dark",
-        "spurious",
-        "noise_std_m",
-    }
-    m = _map(v, "model", keys)
-    kw: dict[str, Any] = {"name": name}
-    sectors = m.get("dead_sectors_deg") or []
-    if not isinstance(sectors, list):
-        raise _Bad("model.dead_sectors_deg must be a list of [start, end] pairs")
-    dead = []
-    for i, s in enumerate(sectors):
-        if not isinstance(s, list) or len(s) != 2:
-            raise _Bad(f"model.dead_sectors_deg[{i}] must be a [start, end] pair, got {s!r}")
-        a = _num(s[0], f"model.dead_sectors_deg[{i}][0]", -360, 360)
-        b = _num(s[1], f"model.dead_sectors_deg[{i}][1]", -360, 360)
-        if b < a:
-            raise _Bad(f"model.dead_sectors_deg[{i}] ends before it starts: {s!r}")
-        dead.append((a, b))
-    kw["dead_sectors_deg"] = tuple(dead)
-    by = _map(
-        m.get("dropout_by_bearing"), "model.dropout_by_bearing", {"start_deg", "step_deg", "share"}
-    )
-    if by:
-        shares = by.get("share")
-        if not isinstance(shares, list):
-            raise _Bad("model.dropout_by_bearing.share must be a list of shares in [0, 1]")
-        kw["dropout_by_bearing"] = tuple(
-            _num(x, f"model.dropout_by_bearing.share[{i}]", 0, 1) for i, x in enumerate(shares)
-        )
-        kw["bearing_start_deg"] = _num(
-            by.get("start_deg", 0.0), "model.dropout_by_bearing.start_deg"
-        )
-        step = _num(by.get("step_deg", 1.0), "model.dropout_by_bearing.step_deg", 1e-6, 360)
-        kw["bearing_step_deg"] = step
-    kw["time_correlation"] = _num(
-        m.get("time_correlation", 0.0), "model.time_correlation", 0, 0.9999
-    )
-    kw["bearing_correlation_deg"] = _num(
-        m.get("bearing_correlation_deg", 0.0), "model.bearing_correlation_deg", 0, 360
-    )
-    kw["flicker"] = _num(m.get("flicker", 0.0), "model.flicker", 0, 1)
-    dark = _map(m.get("dark"), "model.dark", {"share", "range_m", "tile_m", "seed"})
-    kw["dark_share"] = _num(dark.get("share", 0.0), "model.dark.share", 0, 1)
-    kw["dark_range_m"] = _num(dark.get("range_m", 0.0), "model.dark.range_m", 0)
-    kw["dark_tile_m"] = _num(dark.get("tile_m", 0.4), "model.dark.tile_m", 1e-3)
-    seed = dark.get("seed", 0)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise _Bad(f"model.dark.seed must be an integer ≥ 0, got {seed!r}")
-    kw["dark_seed"] = seed
-    sp = _map(m.get("spurious"), "model.spurious", {"share", "min_m", "max_m"})
-    kw["spurious_share"] = _num(sp.get("share", 0.0), "model.spurious.share", 0, 1)
-    kw["spurious_min_m"] = _num(sp.get("min_m", 2.0), "model.spurious.min_m", 0)
-    kw["spurious_max_m"] = _num(sp.get("max_m", 3.5), "model.spurious.max_m", kw["spurious_min_m"])
-    noise = m.get("noise_std_m")
-    kw["noise_std"] = None if noise is None else _num(noise, "model.noise_std_m", 0, 1)
-    return DropoutModel(**kw)
+# The model section is parsed by data_tools.masks (one parser for the simulator and training).
 
 
 def parse_profile(data: Any, path: Path | str | None = None) -> LaserProfile:

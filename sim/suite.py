@@ -73,6 +73,7 @@ class DriverSpec:
     name: str
     kind: str  # one of DRIVER_KINDS
     model: str | None = None  # the model directory, for kind "model"
+    front_blind: str = "free"  # kind "model": ControlConfig.front_blind (aisra.front_blind)
 
 
 def default_suite() -> Suite:
@@ -199,9 +200,18 @@ def build_worlds(
     return out
 
 
-def driver_specs(models: Sequence[str], references: Sequence[str]) -> list[DriverSpec]:
-    """The models (named ``model``, or ``model:DIR`` when there are several) then the
+def driver_specs(
+    models: Sequence[str], references: Sequence[str], front_blind: Sequence[str] = ("free",)
+) -> list[DriverSpec]:
+    """The models (named ``model``, or ``model:DIR`` when there are several), each with every
+    ``front_blind`` setting (``NAME[slow]`` etc. unless the one setting is ``free``), then the
     reference drivers."""
+    from aisra.front_blind import FRONT_BLIND_MODES
+
+    settings = list(dict.fromkeys(front_blind)) or ["free"]
+    for fb in settings:
+        if fb not in FRONT_BLIND_MODES:
+            raise AisraError(f"front_blind takes {', '.join(FRONT_BLIND_MODES)}, got {fb!r}")
     specs: list[DriverSpec] = []
     names: set[str] = set()
     for m in models:
@@ -212,7 +222,9 @@ def driver_specs(models: Sequence[str], references: Sequence[str]) -> list[Drive
         while name in names:
             name, k = f"{base}#{k}", k + 1
         names.add(name)
-        specs.append(DriverSpec(name, "model", str(Path(m).resolve())))
+        for fb in settings:
+            shown = name if settings == ["free"] else f"{name}[{fb}]"
+            specs.append(DriverSpec(shown, "model", str(Path(m).resolve()), fb))
     for r in references:
         if r not in REFERENCE_DRIVERS:
             raise AisraError(
@@ -229,9 +241,11 @@ def make_driver(spec: DriverSpec, seed: int) -> Any:
     from sim.explorer import ExplorerDriver
 
     if spec.kind == "model":
+        from aisra.control import ControlConfig
         from sim.drive import PolicyDriver
 
-        driver: Any = PolicyDriver(str(spec.model))
+        config = ControlConfig(front_blind=spec.front_blind)  # type: ignore[arg-type]
+        driver: Any = PolicyDriver(str(spec.model), config)
         driver.name = spec.name
         return driver
     if spec.kind == "scripted":

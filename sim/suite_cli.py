@@ -54,6 +54,13 @@ def add_suite_command(sub: Any) -> argparse.ArgumentParser:
     )
     s.add_argument("-o", "--out", default="suite_out", help="directory for suite.json, .md, PNGs")
     s.add_argument(
+        "--front-blind",
+        default="free",
+        metavar="free|slow|stop[,…]",
+        help="the models' front_blind setting(s) (aisra.front_blind); several score each model "
+        "once per setting, as MODEL[setting] (free)",
+    )
+    s.add_argument(
         "--laser-profile",
         metavar="PATH|NAME",
         help="the laser's sensor model for every episode: a profile YAML or a built-in name "
@@ -90,7 +97,7 @@ def cmd_suite(args: argparse.Namespace) -> int:
         worlds=_names(args.worlds),
         levels=_names(args.levels),
     )
-    drivers = driver_specs(args.model, _names(args.drivers))
+    drivers = driver_specs(args.model, _names(args.drivers), _names(args.front_blind))
     from sim.engine import SimConfig
     from sim.profile_cli import laser_config
 

@@ -270,7 +270,10 @@ def build_report(
             "worlds": len(world_list),
         },
         "headline": headline(overall, comps, drivers),
-        "drivers": [{"name": d.name, "kind": d.kind, "model": d.model} for d in drivers],
+        "drivers": [
+            {"name": d.name, "kind": d.kind, "model": d.model, "front_blind": d.front_blind}
+            for d in drivers
+        ],
         "worlds": world_list,
         "overall": overall,
         "per_level": per_level,

@@ -138,7 +138,7 @@ def export_step_artifact(
     graph, shape = step_graph(kind, estimator, scaler)
     data = step_onnx_bytes(graph, beams, shape)
     if kind == "esn":  # where aisra.readout finds the readout it adapts on line
-        readout = {"weights": "W_out", "bias": "b_out", "features": STATE_OUT}
+        readout: dict[str, Any] = {"weights": "W_out", "bias": "b_out", "features": STATE_OUT}
         readout["temperature"] = float(getattr(estimator, "temperature_", 1.0))
         training = (training or {}) | {"readout": readout}
     meta = artifact_meta(

@@ -141,6 +141,9 @@ def run(args: argparse.Namespace, argv: Sequence[str]) -> dict[str, Any]:
         from benchmarks.latency.temporal import esn_goal
 
         result["goals"]["esn400_controller_p50_le_2x_mlp"] = esn_goal(per_scan["cases"])
+        from benchmarks.latency.adapt import adapt_goal
+
+        result["goals"]["esn400_adapted_command_p50_le_1.1x"] = adapt_goal(per_scan["cases"])
     info["load_average_end"] = platform_info()["load_average"]
     return result
 

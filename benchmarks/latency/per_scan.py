@@ -158,6 +158,9 @@ def run_per_scan(
         from benchmarks.latency.temporal import temporal_cases
 
         cases += temporal_cases(cfg.temporal_models, scans360)
+        from benchmarks.latency.adapt import adapt_cases
+
+        cases += adapt_cases(cfg.temporal_models, scans360)
 
     before, t0 = thread_sched_times(), time.monotonic_ns()
     samples = run_interleaved(cases, cfg.iterations, cfg.warmup, progress=progress)

@@ -25,6 +25,12 @@
     stop_half_angle: 0.5235987755982988  # 30°
     # s without a scan before the watchdog publishes a zero velocity
     scan_timeout: 0.5
+    # a forward model of the laser (aisra.forward): ride through scan dropouts on predicted scans ('' = off: the watchdog alone) (read-only)
+    forward_model_dir: ""
+    # s; at most this much driving on predicted scans per dropout, then stop (hard bound) (read-only)
+    blind_horizon: 1.0
+    # factor on both velocities while driving on predicted scans (read-only)
+    blind_speed_scale: 0.5
     # below this top probability the node stops or holds
     min_confidence: 0.0
     # 'stop' or 'hold' (the last command) below min_confidence
@@ -35,6 +41,14 @@
     max_linear: 0.22
     # rad/s; |angular| is clamped to this
     max_angular: 2.84
+    # a mostly invalid stop sector: 'free' (drive on), 'slow' (scale forward speed by front_blind_scale) or 'stop' (no forward motion)
+    front_blind: "free"
+    # share of the stop sector's beams that must be invalid for the front to count as blind
+    front_blind_share: 0.8
+    # front_blind 'slow': factor on forward speed while the front is blind
+    front_blind_scale: 0.5
+    # consecutive blind scans before front_blind acts
+    front_blind_scans: 1
     # drive from start-up (else wait for ~/enable) (read-only)
     start_enabled: true
     # s between /diagnostics messages (read-only)
@@ -52,6 +66,37 @@
     laser_y: 0.0
     # the laser is mounted upside down (its scan is mirrored) (read-only)
     laser_upside_down: false
+    # Teleop and learning from corrections (see docs/node.md, "Learning from corrections"):
+    # the person's Twist (TwistStamped with teleop_stamped) while they drive; '' = none (read-only)
+    teleop_topic: "teleop_cmd_vel"
+    # teleop_topic carries TwistStamped (read-only)
+    teleop_stamped: false
+    # sensor_msgs/Joy topic (e.g. 'joy') for joystick teleop; '' = none (read-only)
+    joy_topic: ""
+    # index of the Joy button that must be held while the person drives
+    joy_deadman_button: 0
+    # Joy axis for linear.x (1.0: max_linear)
+    joy_axis_linear: 1
+    # Joy axis for angular.z (1.0: max_angular)
+    joy_axis_angular: 0
+    # s after the person's last command that they still drive (the model is overridden)
+    teleop_timeout: 0.5
+    # publish the person's command on cmd_vel (false: a twist_mux does; stay silent)
+    teleop_forward: true
+    # the stop zone also stops the person's forward motion
+    teleop_stop_zone: true
+    # learn the readout from the person's commands (RLS; ~/adapt)
+    adapt: false
+    # RLS forgetting factor λ; remembers about 1/(1-λ) corrections (1.0: never forgets)
+    adapt_forgetting: 0.999
+    # RLS P0 = I/alpha: larger keeps the readout nearer the exported one (read-only)
+    adapt_alpha: 1.0
+    # comma-separated classes that may be learned ('' = all)
+    adapt_classes: ""
+    # refuse updates taking |W - W_exported| / |W_exported| beyond this (.inf: no cap)
+    adapt_max_drift: 1.0
+    # where ~/save writes the adapted model ('' = <model_dir>-adapted-<UTC time>)
+    adapt_save_dir: ""
     # Per-class [linear, angular] overrides of model.json's velocities (doubles, live), e.g.:
     # velocities:
     #   forward: [0.15, 0.0]

@@ -42,6 +42,10 @@ PER_SCAN_CASES = {
     "controller_history",
     "controller_esn200",
     "controller_esn400",
+    # learning from corrections (benchmarks.latency.adapt)
+    "rls_update_esn400",
+    "controller_esn400_adapted",
+    "controller_esn400_learning",
     "controller_esn1000",
 }
 
@@ -83,7 +87,7 @@ def test_default_run_has_every_figure_positive_and_ordered(default_run):
         assert all("preempted_share" in s for s in cases.values())
     for name, s in cases.items():
         check_summary(name, s, SCANS)
-        if name != "timer":
+        if name not in ("timer", "rls_update_esn400"):  # the update is a part, not a path
             r = s["ratios"]
             assert r["p99_share_of_budget"] > 0 and r["tx2_over_p50"] > r["i7_over_p50"] > 0
     assert "timer" not in [k for k, v in cases.items() if "ratios" in v]
@@ -102,6 +106,12 @@ def test_default_run_has_every_figure_positive_and_ordered(default_run):
     assert esn_goal["measured_ratio"] == pytest.approx(
         cases["controller_esn400"]["p50_us"] / cases["controller_step"]["p50_us"]
     )
+    adapt_goal = result["goals"]["esn400_adapted_command_p50_le_1.1x"]
+    assert adapt_goal["measured_ratio"] == pytest.approx(
+        cases["controller_esn400_adapted"]["p50_us"] / cases["controller_esn400"]["p50_us"]
+    )
+    # learning in the callback costs the update on top of the command's path
+    assert cases["controller_esn400_learning"]["p50_us"] > cases["controller_esn400"]["p50_us"]
     # a bigger reservoir costs more per scan
     assert cases["controller_esn1000"]["p50_us"] > cases["controller_esn200"]["p50_us"]
 

@@ -87,7 +87,15 @@ def test_declared_ranges_are_the_checks_bounds(spec: ParamSpec) -> None:
     assert _accepted(spec.name, spec.default)
 
 
-STRICTLY_POSITIVE = {"scan_timeout", "diagnostics_period"}
+STRICTLY_POSITIVE = {
+    "scan_timeout",
+    "diagnostics_period",
+    "teleop_timeout",
+    "adapt_forgetting",
+    "adapt_alpha",
+    "adapt_max_drift",
+    "front_blind_share",  # a share of beams: 0 would make every scan blind
+}
 
 
 def test_only_start_up_settings_are_read_only() -> None:

@@ -1,0 +1,245 @@
+"""``aisra-sim adapt``: does the node-side learner learn from a person's takeovers?
+
+A model is deployed in a world; the teacher stands in for the person and takes over by a stated
+rule (:class:`TakeoverRule`: a human-gated DAgger, the model drives until the teacher intervenes,
+the teacher drives until the situation is resolved). While the teacher drives, each scan is a
+correction for :class:`aisra.readout.AdaptivePolicy` (RLS with forgetting, exactly the node's
+learner and parameters), unless adaptation is off. Reported: takeovers per simulated minute,
+with adaptation (for each λ) and without, and each adapted model's closed-loop score on the
+original world afterwards (what it forgot), next to the unadapted model's there.
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from aisra.control import ControlConfig, Controller
+from aisra.readout import AdaptivePolicy
+from aisra.scan import ScanGeometry
+from sim.driver import Command, ScriptedDriver
+from sim.engine import Driver, SimConfig, Simulator
+from sim.world import World
+
+
+@dataclass(frozen=True)
+class TakeoverRule:
+    """When the teacher takes over and when it hands back.
+
+    Takes over when the model's class differs from the teacher's for ``disagree_scans`` scans in
+    a row (wrong), or at once when the model drives forward with a return nearer than
+    ``danger_distance`` m ahead (unsafe; the teacher's own class then decides). Hands back once it
+    has driven ``min_hold_scans`` scans and the model's class has agreed with its own for
+    ``resolve_scans`` scans in a row (the model keeps predicting while the teacher drives).
+    """
+
+    disagree_scans: int = 3
+    danger_distance: float = 0.30
+    min_hold_scans: int = 5
+    resolve_scans: int = 5
+
+
+class GatedAdaptDriver:
+    """The model drives until the teacher intervenes by ``rule``; the teacher's scans are the
+    corrections the learner adapts from when ``adapt``."""
+
+    def __init__(
+        self,
+        model_dir: Path | str,
+        teacher: Driver,
+        *,
+        adapt: bool,
+        forgetting: float = 0.999,
+        alpha: float = 1.0,
+        max_drift: float = math.inf,
+        rule: TakeoverRule | None = None,
+        period: float = 0.2,
+        config: ControlConfig | None = None,
+        yaw_error: float = 0.0,
+    ) -> None:
+        self.yaw_error = float(yaw_error)
+        self.policy = AdaptivePolicy(
+            model_dir, intra_op_threads=1, forgetting=forgetting, alpha=alpha, max_drift=max_drift
+        )
+        self.controller = Controller(self.policy, config)
+        self.teacher = teacher
+        self.adapt = adapt
+        self.rule = rule or TakeoverRule()
+        self.period = period
+        self.name = f"adapt λ={forgetting:g}" if adapt else "no adaptation"
+        self.index = {c: i for i, c in enumerate(self.policy.classes)}
+        self.scans = 0
+        self.takeovers: list[float] = []  # simulated seconds of each takeover
+        self.teacher_scans = 0
+        self._teacher = False
+        self._disagree = self._hold = self._agree = 0
+
+    def reset(self) -> None:
+        self.controller.reset()
+        self.teacher.reset()
+        self._teacher = False
+        self._disagree = self._hold = self._agree = 0
+
+    def decide(self, ranges: npt.NDArray[np.float32], geometry: ScanGeometry) -> Command:
+        t = self.scans * self.period
+        self.scans += 1
+        seen = geometry
+        if self.yaw_error:  # the laser turned on the robot, unbeknown to the model
+            seen = replace(geometry, angle_min=geometry.angle_min + self.yaw_error)
+        d = self.controller.step(ranges, seen)
+        taught = self.teacher.decide(ranges, geometry)
+        agree = d.class_name == taught.name
+        r = self.rule
+        if not self._teacher:
+            self._disagree = 0 if agree else self._disagree + 1
+            unsafe = d.linear > 0.0 and d.nearest_front < r.danger_distance and not agree
+            if unsafe or self._disagree >= r.disagree_scans:
+                self._teacher, self._hold, self._agree = True, 0, 0
+                self.takeovers.append(t)
+        if not self._teacher:
+            return Command(d.class_name or d.reason, d.linear, d.angular)
+        self.teacher_scans += 1
+        self._hold += 1
+        self._agree = self._agree + 1 if agree else 0
+        cls = self.index.get(taught.name)
+        if self.adapt and cls is not None and self.policy.features is not None:
+            self.policy.learn(cls)  # after the command is decided, as in the node
+        if self._hold >= r.min_hold_scans and self._agree >= r.resolve_scans:
+            self._teacher, self._disagree = False, 0
+        return Command(taught.name, taught.linear, taught.angular, teacher=taught)
+
+    def per_minute(self, minutes: float) -> list[int]:
+        bins = math.ceil(minutes)
+        counts = np.bincount(
+            np.minimum((np.asarray(self.takeovers) // 60).astype(int), bins - 1), minlength=bins
+        )
+        return [int(c) for c in counts[:bins]]
+
+
+def make_teacher(kind: str, seed: int) -> Driver:
+    if kind == "explorer":
+        from sim.explorer import ExplorerDriver
+
+        return ExplorerDriver(seed=seed)
+    return ScriptedDriver(seed=seed)
+
+
+def plain_score(
+    model_dir: Path, world: World, minutes: float, seed: int, config: SimConfig
+) -> dict[str, Any]:
+    from sim.drive import PolicyDriver
+
+    return Simulator(world, config, seed=seed).run(PolicyDriver(model_dir), minutes * 60).score()
+
+
+def run_adapt(
+    model_dir: Path | str,
+    world: World,
+    original: World,
+    *,
+    minutes: float = 30.0,
+    lambdas: Sequence[float] = (1.0, 0.999, 0.995, 0.99),
+    alpha: float = 1.0,
+    max_drift: float = math.inf,
+    teacher: str = "scripted",
+    seed: int = 1,
+    original_minutes: float = 10.0,
+    config: SimConfig | None = None,
+    rule: TakeoverRule | None = None,
+    out_dir: Path | None = None,
+    yaw_error: float = 0.0,
+) -> dict[str, Any]:
+    """The study; the adapted models are saved under ``out_dir`` (else a temporary dir)."""
+    cfg = config or SimConfig()
+    model_dir = Path(model_dir)
+    rows: list[dict[str, Any]] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        base = out_dir or Path(tmp)
+        for lam in [None, *lambdas]:
+            driver = GatedAdaptDriver(
+                model_dir,
+                make_teacher(teacher, seed),
+                adapt=lam is not None,
+                forgetting=1.0 if lam is None else lam,
+                alpha=alpha,
+                max_drift=max_drift,
+                rule=rule,
+                period=cfg.laser.period,
+                yaw_error=yaw_error,
+            )
+            ep = Simulator(world, cfg, seed=seed).run(driver, minutes * 60.0)
+            per_min = driver.per_minute(minutes)
+            row: dict[str, Any] = {
+                "condition": driver.name,
+                "forgetting": lam,
+                "takeovers": len(driver.takeovers),
+                "takeovers_per_minute": per_min,
+                "teacher_share": driver.teacher_scans / max(driver.scans, 1),
+                "score": ep.score(),
+            }
+            if lam is not None:
+                saved = base / f"adapted_{lam:g}"
+                driver.policy.save(saved, {"simulated": True, "world": world.name})
+                row |= {
+                    "updates": driver.policy.rls.updates,
+                    "drift": driver.policy.rls.drift,
+                    "corrections": dict(driver.policy.corrections),
+                    "original_world_score": plain_score(
+                        saved, original, original_minutes, seed, cfg
+                    ),
+                }
+            rows.append(row)
+        before = plain_score(model_dir, original, original_minutes, seed, cfg)
+    baseline = rows[0]["takeovers_per_minute"]
+    for row in rows[1:]:
+        pm = row["takeovers_per_minute"]
+        first = float(np.mean(baseline[: max(1, len(baseline) // 3)]))
+        at10 = float(np.mean(pm[9:12])) if len(pm) >= 12 else float(np.mean(pm[-3:]))
+        row["rate_vs_no_adaptation_after_10_min"] = None if first == 0 else at10 / first
+    return {
+        "model": str(model_dir),
+        "world": world.name,
+        "original_world": original.name,
+        "minutes": minutes,
+        "original_minutes": original_minutes,
+        "teacher": teacher,
+        "seed": seed,
+        "alpha": alpha,
+        "max_drift": None if math.isinf(max_drift) else max_drift,
+        "laser_yaw_unknown_to_the_model": yaw_error,
+        "rule": asdict(rule or TakeoverRule()),
+        "goal": "takeovers per minute at minutes 10-12 at most half the unadapted rate over the "
+        "first third; original-world autonomy within 5 points of the unadapted model's",
+        "original_world_score_unadapted": before,
+        "conditions": rows,
+    }
+
+
+def plot_takeovers(result: dict[str, Any], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for row in result["conditions"]:
+        pm = row["takeovers_per_minute"]
+        ax.plot(np.arange(1, len(pm) + 1), pm, marker="o", ms=3, label=row["condition"])
+    ax.set_xlabel("simulated minute of the deployment")
+    ax.set_ylabel("takeovers per minute")
+    ax.set_title(f"{Path(result['model']).name} in {result['world']} ({result['teacher']} teacher)")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+__all__ = ["GatedAdaptDriver", "TakeoverRule", "plot_takeovers", "run_adapt"]

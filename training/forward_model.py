@@ -1,0 +1,558 @@
+"""Fit, evaluate and export a forward model of the laser (:mod:`aisra.forward`).
+
+Self-supervised: any sequence of scans with a motion source (the simulator's commands, or a
+bag's ``/odom`` or ``/cmd_vel``) is training data, the target being the next scan.
+
+The learned model (:class:`ESNForward`) is a leaky-integrator reservoir (:mod:`training.esn`'s
+``make_reservoir``) driven by the min-pooled scan and the command, with a ridge readout in
+float64 predicting the change to the next scan on every beam::
+
+    u(n) = [pool(s(n)) / range_max, v(n) / v_max, ω(n) / ω_max]
+    x(n) = (1 − a) x(n−1) + a tanh(W_in u(n) + W x(n−1) + b)
+    ŝ(n+1) = clip(base(n) + W_out [x(n); 1])
+
+``base`` is ``s(n)`` (``base_kind="copy"``, the default: the reservoir learns the whole change)
+or the rigid-motion prediction (``"rigid"``: it learns a correction to the geometry). The
+targets ``s(n+1) − base(n)`` are clipped to ``±target_clip`` (a lost return or revealed space is
+not averaged into a bias), ``ridge`` is large (the states are many, the beams are 360). Fed back
+on its own predictions, ``ŝ`` replaces ``s`` from the second step on.
+
+:func:`evaluate` rolls every predictor out from every start of the held-out time blocks, fed
+back for 1, 2, 5, 10 and 25 steps, and reports per-beam absolute error (median, p90, m; over
+the beams where the true scan has a return) and the share of front-sector beams whose error
+flips the stop-zone decision (nearer than ``stop_distance``, predicted against true).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import logging
+import math
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from aisra.artifact import MODEL_JSON, MODEL_ONNX
+from aisra.atomic import write_json
+from aisra.control import DEFAULT_STOP_DISTANCE, DEFAULT_STOP_HALF_ANGLE
+from aisra.forward import (
+    BASE_IN,
+    COMMAND_IN,
+    FORWARD_ESN,
+    FORWARD_SCHEMA_VERSION,
+    MIN_PREDICTED_RANGE,
+    NEXT_OUT,
+    RANGES_IN,
+    STATE_IN,
+    STATE_OUT,
+    OnnxForward,
+    read_forward_meta,
+    rigid_predict,
+)
+from aisra.labels import BURGER_MAX_ANGULAR, BURGER_MAX_LINEAR
+from aisra.scan import canonical_angles
+from training.esn import make_reservoir, pool_index
+
+FloatArray = npt.NDArray[np.float64]
+HORIZONS: tuple[int, ...] = (1, 2, 5, 10, 25)
+
+
+@dataclass
+class ScanSequence:
+    """Scans ``(n, B)`` (m, invalid = ``range_max``), the command executed after each ``(n, 2)``
+    and where a new segment starts (an intervention, a gap, a held-out block)."""
+
+    name: str
+    scans: FloatArray
+    commands: FloatArray
+    starts: npt.NDArray[np.bool_]
+    period: float
+    range_max: float
+    info: dict[str, Any] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.scans)
+
+    def take(self, mask: npt.NDArray[np.bool_]) -> ScanSequence:
+        """The rows in ``mask``; a row after a dropped one starts a segment."""
+        idx = np.flatnonzero(mask)
+        starts = self.starts[idx].copy()
+        if len(idx):
+            starts[0] = True
+            starts[1:] |= np.diff(idx) > 1
+        return ScanSequence(
+            self.name,
+            self.scans[idx],
+            self.commands[idx],
+            starts,
+            self.period,
+            self.range_max,
+            dict(self.info),
+        )
+
+
+def segment_ends(starts: npt.NDArray[np.bool_]) -> npt.NDArray[np.int64]:
+    """For each row, the index of the last row of its segment."""
+    n = len(starts)
+    begin = np.flatnonzero(starts)
+    end = np.r_[begin[1:], n] - 1
+    which = np.cumsum(starts) - 1
+    result: npt.NDArray[np.int64] = end[which]
+    return result
+
+
+def block_split(
+    seq: ScanSequence, block_seconds: float = 20.0, every: int = 4, offset: int = 3
+) -> tuple[ScanSequence, ScanSequence]:
+    """Time blocks of ``block_seconds``: every ``every``-th (from ``offset``) is held out."""
+    per_block = max(1, round(block_seconds / seq.period))
+    block = np.arange(len(seq)) // per_block
+    test = block % every == offset % every
+    train, held = seq.take(~test), seq.take(test)
+    # every block starts afresh (no state carried across a held-out boundary)
+    held.starts |= np.r_[True, np.diff(block[test]) != 0]
+    train.starts |= np.r_[True, np.diff(block[~test]) != 0]
+    return train, held
+
+
+# -- data ---------------------------------------------------------------------------------
+
+
+def from_bag(path: Path | str, motion: str = "odom", beams: int = 360) -> ScanSequence:
+    """A recording's scans and, at each scan, the latest ``motion`` twist (``odom`` or
+    ``cmd_vel``); a gap of more than 3 scan periods starts a segment."""
+    from data_tools.extract import ExtractOptions, read_bag
+    from data_tools.labelsource import LabelOptions
+
+    opts = ExtractOptions(labels=LabelOptions(kind=motion), beams=beams)  # type: ignore[arg-type]
+    data = read_bag(Path(path), Path(path).name, opts, quiet=True)
+    stamps = data.scans.stamps
+    geom = next(iter(data.scans.geometries))
+    range_max = float(geom.range_max)
+    lab = data.labels
+    order = np.argsort(stamps, kind="stable")
+    stamps = stamps[order]
+    r = data.scans.ranges[order].astype(np.float64)
+    j = np.searchsorted(lab["stamp_ns"].to_numpy(), stamps, side="right") - 1
+    ok = j >= 0
+    lin = np.where(ok, lab["linear_x"].to_numpy()[np.maximum(j, 0)], 0.0)
+    ang = np.where(ok, lab["angular_z"].to_numpy()[np.maximum(j, 0)], 0.0)
+    period = float(np.median(np.diff(stamps))) * 1e-9
+    gaps = np.r_[True, np.diff(stamps) * 1e-9 > 3 * period]
+    seq = ScanSequence(
+        Path(path).name,
+        r,
+        np.c_[lin, ang],
+        gaps | ~ok,
+        period,
+        range_max,
+        {"motion": motion, "scans": len(r)},
+    )
+    return seq.take(ok)
+
+
+# -- the learned model --------------------------------------------------------------------
+
+
+class ESNForward:
+    """The reservoir forward model (module docstring). ``fit`` on a :class:`ScanSequence`."""
+
+    def __init__(
+        self,
+        units: int = 300,
+        leak: float = 0.5,
+        spectral_radius: float = 0.9,
+        input_scaling: float = 1.0,
+        bias_scaling: float = 0.2,
+        density: float = 0.1,
+        ridge: float = 3000.0,
+        pool: int = 36,
+        washout: int = 5,
+        seed: int = 0,
+        base_kind: str = "copy",
+        target_clip: float = 0.3,
+        max_linear: float = BURGER_MAX_LINEAR,
+        max_angular: float = BURGER_MAX_ANGULAR,
+    ) -> None:
+        self.units, self.leak, self.spectral_radius = units, leak, spectral_radius
+        self.input_scaling, self.bias_scaling, self.density = input_scaling, bias_scaling, density
+        self.ridge, self.pool, self.washout, self.seed = ridge, pool, washout, seed
+        self.max_linear, self.max_angular = max_linear, max_angular
+        self.base_kind = base_kind
+        self.target_clip = target_clip
+
+    def params(self) -> dict[str, Any]:
+        keys = (
+            "units",
+            "leak",
+            "spectral_radius",
+            "input_scaling",
+            "bias_scaling",
+            "density",
+            "ridge",
+            "pool",
+            "washout",
+            "seed",
+            "max_linear",
+            "max_angular",
+            "base_kind",
+            "target_clip",
+        )
+        return {k: getattr(self, k) for k in keys}
+
+    # the pieces of one step, batched over rows
+    def inputs(self, s: FloatArray, cmd: FloatArray) -> FloatArray:
+        pooled = s[:, self.index_].min(axis=2) / self.range_max_
+        return np.hstack([pooled, cmd[:, :1] / self.max_linear, cmd[:, 1:2] / self.max_angular])
+
+    def features(self, x: FloatArray) -> FloatArray:
+        """The readout's input: the state and a constant."""
+        return np.hstack([x, np.ones((len(x), 1))])
+
+    def base(self, s: FloatArray, cmd: FloatArray) -> FloatArray:
+        """What the readout corrects: the rigid-motion prediction, or the current scan."""
+        if self.base_kind == "rigid":
+            return rigid_predict(s, cmd[:, 0], cmd[:, 1], self.period_, self.range_max_)
+        return s
+
+    def update(self, x: FloatArray, s: FloatArray, cmd: FloatArray) -> FloatArray:
+        drive = self.inputs(s, cmd) @ self.W_in_.T + self.b_
+        result: FloatArray = (1 - self.leak) * x + self.leak * np.tanh(drive + x @ self.W_.T)
+        return result
+
+    def readout(self, x: FloatArray, s: FloatArray, cmd: FloatArray) -> FloatArray:
+        out: FloatArray = self.base(s, cmd) + self.features(x) @ self.W_out_
+        return np.clip(out, MIN_PREDICTED_RANGE, self.range_max_)
+
+    def states(self, seq: ScanSequence) -> FloatArray:
+        """Teacher-forced states ``x(n)`` (after scan n and command n)."""
+        x = np.zeros((1, self.units))
+        out = np.empty((len(seq), self.units))
+        for i in range(len(seq)):
+            if seq.starts[i]:
+                x = np.zeros((1, self.units))
+            x = self.update(x, seq.scans[i : i + 1], seq.commands[i : i + 1])
+            out[i] = x[0]
+        return out
+
+    def fit(self, seqs: Sequence[ScanSequence]) -> ESNForward:
+        beams = seqs[0].scans.shape[1]
+        self.beams_ = beams
+        self.range_max_ = float(seqs[0].range_max)
+        self.period_ = float(seqs[0].period)
+        self.index_ = pool_index(beams, self.pool)
+        self.W_, self.W_in_, self.b_ = make_reservoir(
+            self.units,
+            len(self.index_) + 2,
+            spectral_radius=self.spectral_radius,
+            density=self.density,
+            input_scaling=self.input_scaling,
+            bias_scaling=self.bias_scaling,
+            seed=self.seed,
+        )
+        A = None
+        B = None
+        rows = 0
+        for seq in seqs:
+            X = self.states(seq)
+            end = segment_ends(seq.starts)
+            since = np.arange(len(seq)) - np.maximum.accumulate(
+                np.where(seq.starts, np.arange(len(seq)), 0)
+            )
+            keep = (np.arange(len(seq)) < end) & (since >= self.washout)
+            i = np.flatnonzero(keep)
+            Z = self.features(X[i])
+            # clipped: a lost return or revealed space is not something to average into a bias
+            D = np.clip(
+                seq.scans[i + 1] - self.base(seq.scans[i], seq.commands[i]),
+                -self.target_clip,
+                self.target_clip,
+            )
+            A = Z.T @ Z if A is None else A + Z.T @ Z
+            B = Z.T @ D if B is None else B + Z.T @ D
+            rows += len(i)
+        assert A is not None and B is not None
+        pen = np.full(len(A), float(self.ridge))
+        pen[-1] = 0.0
+        A[np.diag_indices_from(A)] += pen
+        self.W_out_ = np.linalg.solve(A, B)
+        self.rows_fitted_ = rows
+        return self
+
+
+# -- evaluation ---------------------------------------------------------------------------
+
+
+def rollouts(
+    predictor: str | ESNForward, seq: ScanSequence, horizon: int
+) -> tuple[FloatArray, npt.NDArray[np.int64]]:
+    """Predictions ``(H, N, B)`` fed back for ``horizon`` steps from each of ``N`` starts
+    (every row with ``horizon`` more rows in its segment); returns them and the start rows.
+    ``predictor``: ``"copy"``, ``"rigid"`` or a fitted :class:`ESNForward` (its state
+    teacher-forced on the real scans up to the start)."""
+    end = segment_ends(seq.starts)
+    t0 = np.flatnonzero(np.arange(len(seq)) + horizon <= end)
+    out = np.empty((horizon, len(t0), seq.scans.shape[1]))
+    s = seq.scans[t0]
+    x = None
+    if isinstance(predictor, ESNForward):
+        X = predictor.states(seq)
+        x = np.where(seq.starts[t0][:, None], 0.0, X[np.maximum(t0 - 1, 0)])
+    for h in range(horizon):
+        cmd = seq.commands[t0 + h]
+        if isinstance(predictor, ESNForward):
+            assert x is not None
+            x = predictor.update(x, s, cmd)
+            nxt = predictor.readout(x, s, cmd)
+        elif predictor == "rigid":
+            nxt = rigid_predict(s, cmd[:, 0], cmd[:, 1], seq.period, seq.range_max)
+        else:
+            nxt = s
+        out[h] = nxt
+        s = nxt
+    return out, t0
+
+
+def front_mask(beams: int, half_angle: float = DEFAULT_STOP_HALF_ANGLE) -> npt.NDArray[np.bool_]:
+    a = canonical_angles(beams)
+    return np.abs(np.mod(a + math.pi, 2 * math.pi) - math.pi) <= half_angle + 1e-9
+
+
+def evaluate(
+    seqs: Sequence[ScanSequence],
+    models: dict[str, ESNForward] | None = None,
+    horizons: Sequence[int] = HORIZONS,
+    stop_distance: float = DEFAULT_STOP_DISTANCE,
+) -> dict[str, dict[str, dict[str, float]]]:
+    """``{predictor: {horizon: {median_m, p90_m, mean_m, stop_flip_share, beams}}}`` for the
+    copy and rigid baselines and each of ``models``."""
+    H = max(horizons)
+    result: dict[str, dict[str, dict[str, float]]] = {}
+    predictors: dict[str, str | ESNForward] = {"copy": "copy", "rigid": "rigid"}
+    predictors.update(models or {})
+    for name, predictor in predictors.items():
+        errs: dict[int, list[FloatArray]] = {h: [] for h in horizons}
+        flips: dict[int, list[FloatArray]] = {h: [] for h in horizons}
+        for seq in seqs:
+            pred, t0 = rollouts(predictor, seq, H)
+            front = front_mask(seq.scans.shape[1])
+            for h in horizons:
+                true = seq.scans[t0 + h]
+                seen = true < seq.range_max - 1e-6  # beams with a return (not "nothing seen")
+                errs[h].append(np.abs(pred[h - 1] - true)[seen])
+                flip = (pred[h - 1][:, front] < stop_distance) != (true[:, front] < stop_distance)
+                flips[h].append(flip.ravel().astype(np.float64))
+        result[name] = {}
+        for h in horizons:
+            e = np.concatenate(errs[h]) if errs[h] else np.zeros(0)
+            f = np.concatenate(flips[h]) if flips[h] else np.zeros(0)
+            result[name][str(h)] = {
+                "median_m": float(np.median(e)) if len(e) else math.nan,
+                "p90_m": float(np.quantile(e, 0.9)) if len(e) else math.nan,
+                "mean_m": float(e.mean()) if len(e) else math.nan,
+                "stop_flip_share": float(f.mean()) if len(f) else math.nan,
+                "beams": len(e),
+            }
+    return result
+
+
+def plot_errors(results: dict[str, dict[str, dict[str, dict[str, float]]]], path: Path) -> Path:
+    """One panel per data set: median (solid) and p90 (dashed) error against horizon."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(results), figsize=(5 * len(results), 4), squeeze=False)
+    for ax, (title, res) in zip(axes[0], results.items(), strict=True):
+        for i, (name, by_h) in enumerate(res.items()):
+            hs = [int(h) for h in by_h]
+            colour = f"C{i}"
+            ax.plot(
+                hs,
+                [by_h[str(h)]["median_m"] for h in hs],
+                "o-",
+                color=colour,
+                label=f"{name} median",
+            )
+            ax.plot(
+                hs, [by_h[str(h)]["p90_m"] for h in hs], "s--", color=colour, label=f"{name} p90"
+            )
+        ax.set_xscale("log")
+        ax.set_xlabel("horizon (steps fed back)")
+        ax.set_ylabel("per-beam |error| (m)")
+        ax.set_title(title)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+# -- export -------------------------------------------------------------------------------
+
+PARITY_TOLERANCE = 1e-3  # m, float32 onnxruntime against the float64 reference, fed back
+
+
+def _step_module(model: ESNForward) -> Any:
+    import torch
+    from torch import nn
+
+    def f32(a: Any) -> torch.Tensor:
+        return torch.tensor(np.asarray(a), dtype=torch.float32)
+
+    class ForwardStep(nn.Module):
+        W: torch.Tensor
+        W_in: torch.Tensor
+        b: torch.Tensor
+        W_out: torch.Tensor
+        index: torch.Tensor
+        cmd_scale: torch.Tensor
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.register_buffer("index", torch.tensor(model.index_.reshape(-1), dtype=torch.long))
+            self.register_buffer("W", f32(model.W_.T))
+            self.register_buffer("W_in", f32(model.W_in_.T))
+            self.register_buffer("b", f32(model.b_))
+            self.register_buffer("W_out", f32(model.W_out_))
+            self.register_buffer("cmd_scale", f32([1 / model.max_linear, 1 / model.max_angular]))
+            self.sectors, self.width = model.index_.shape
+            self.rmax = float(model.range_max_)
+            self.leak = float(model.leak)
+
+        def forward(self, ranges: Any, base: Any, command: Any, state: Any) -> tuple[Any, Any]:
+            s = ranges
+            pooled = s[:, self.index].reshape(1, self.sectors, self.width).amin(dim=2) / self.rmax
+            c = command * self.cmd_scale
+            u = torch.cat([pooled, c], dim=1)
+            x = (1 - self.leak) * state + self.leak * torch.tanh(
+                u @ self.W_in + self.b + state @ self.W
+            )
+            z = torch.cat([x, torch.ones(1, 1)], dim=1)
+            nxt = torch.clamp(base + z @ self.W_out, MIN_PREDICTED_RANGE, self.rmax)
+            return nxt, x
+
+    return ForwardStep().eval()
+
+
+def onnx_bytes(model: ESNForward) -> bytes:
+    import torch
+
+    graph = _step_module(model)
+    b = model.beams_
+    example = (torch.zeros(1, b), torch.zeros(1, b), torch.zeros(1, 2), torch.zeros(1, model.units))
+    buf = io.BytesIO()
+    quiet = logging.getLogger("torch.onnx")
+    level = quiet.level
+    quiet.setLevel(logging.ERROR)
+    with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
+        warnings.simplefilter("ignore")
+        program = torch.onnx.export(
+            graph,
+            example,
+            input_names=[RANGES_IN, BASE_IN, COMMAND_IN, STATE_IN],
+            output_names=[NEXT_OUT, STATE_OUT],
+            dynamo=True,
+            verbose=False,
+        )
+        assert program is not None
+        program.save(buf)  # type: ignore[arg-type]
+    quiet.setLevel(level)
+    return buf.getvalue()
+
+
+def fed_back_parity(
+    model_dir: Path, model: ESNForward, seq: ScanSequence, steps: int = 25, starts: int = 8
+) -> dict[str, Any]:
+    """onnxruntime against the reference on ``starts`` sequences, each warmed up on real scans
+    then fed back on its own predictions for ``steps`` steps."""
+    runner = OnnxForward(model_dir, read_forward_meta(model_dir))
+    end = segment_ends(seq.starts)
+    ok = np.flatnonzero((np.arange(len(seq)) + steps <= end) & ~seq.starts)
+    picks = ok[np.linspace(0, len(ok) - 1, min(starts, len(ok))).astype(int)] if len(ok) else ok
+    worst = 0.0
+    for t in picks:
+        seg0 = int(np.flatnonzero(seq.starts[: t + 1])[-1])
+        runner.reset()
+        x = np.zeros((1, model.units))
+        for i in range(seg0, t):  # warm-up on real scans
+            runner.step(seq.scans[i], *seq.commands[i])
+            x = model.update(x, seq.scans[i : i + 1], seq.commands[i : i + 1])
+        s_ref = seq.scans[t : t + 1]
+        s_onnx = seq.scans[t].astype(np.float32)
+        for h in range(steps):
+            cmd = seq.commands[t + h : t + h + 1]
+            x = model.update(x, s_ref, cmd)
+            s_ref = model.readout(x, s_ref, cmd)
+            s_onnx = runner.step(s_onnx, float(cmd[0, 0]), float(cmd[0, 1]))
+            worst = max(worst, float(np.abs(s_onnx - s_ref[0]).max()))
+    return {
+        "sequences": len(picks),
+        "steps_fed_back": steps,
+        "max_abs_diff_m": worst,
+        "tolerance_m": PARITY_TOLERANCE,
+    }
+
+
+def export(
+    model: ESNForward,
+    out_dir: Path | str,
+    parity_seq: ScanSequence,
+    metrics: dict[str, Any] | None = None,
+    training: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """Write ``model.onnx`` + ``model.json`` (kind ``forward_esn``) and check fed-back parity;
+    the directory is removed again when parity fails."""
+    import hashlib
+    import shutil
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    data = onnx_bytes(model)
+    (out / MODEL_ONNX).write_bytes(data)
+    meta: dict[str, Any] = {
+        "schema_version": FORWARD_SCHEMA_VERSION,
+        "kind": FORWARD_ESN,
+        "what": "a forward model of the laser: next preprocessed scan from the scan, the "
+        "command about to be executed and the reservoir state; not a policy",
+        "beams": int(model.beams_),
+        "period": float(model.period_),
+        "range_max": float(model.range_max_),
+        "invalid_value": "range_max",
+        "base": model.base_kind,
+        "inputs": {
+            RANGES_IN: [1, model.beams_],
+            BASE_IN: f"[1, {model.beams_}] the {model.base_kind}"
+            " prediction (aisra.forward computes it)",
+            COMMAND_IN: "[1, 2] linear m/s, angular rad/s",
+            STATE_IN: [1, model.units],
+        },
+        "outputs": {NEXT_OUT: [1, model.beams_], STATE_OUT: [1, model.units]},
+        "state": {
+            "input": STATE_IN,
+            "output": STATE_OUT,
+            "shape": [1, model.units],
+            "init": "zeros",
+        },
+        "params": model.params(),
+        "training": training or {},
+        "metrics": metrics or {},
+        "onnx_sha256": hashlib.sha256(data).hexdigest(),
+    }
+    write_json(out / MODEL_JSON, meta)
+    parity = fed_back_parity(out, model, parity_seq)
+    if not parity["max_abs_diff_m"] <= PARITY_TOLERANCE:
+        shutil.rmtree(out)
+        raise AssertionError(f"ONNX parity failed: {parity}")
+    meta["parity"] = parity
+    write_json(out / MODEL_JSON, meta)
+    return meta
