@@ -25,11 +25,7 @@ flips the stop-zone decision (nearer than ``stop_distance``, predicted against t
 
 from __future__ import annotations
 
-import contextlib
-import io
-import logging
 import math
-import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -447,27 +443,13 @@ def _step_module(model: ESNForward) -> Any:
 def onnx_bytes(model: ESNForward) -> bytes:
     import torch
 
+    from training.export import torch_to_onnx
+
     graph = _step_module(model)
     b = model.beams_
     example = (torch.zeros(1, b), torch.zeros(1, b), torch.zeros(1, 2), torch.zeros(1, model.units))
-    buf = io.BytesIO()
-    quiet = logging.getLogger("torch.onnx")
-    level = quiet.level
-    quiet.setLevel(logging.ERROR)
-    with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
-        warnings.simplefilter("ignore")
-        program = torch.onnx.export(
-            graph,
-            example,
-            input_names=[RANGES_IN, BASE_IN, COMMAND_IN, STATE_IN],
-            output_names=[NEXT_OUT, STATE_OUT],
-            dynamo=True,
-            verbose=False,
-        )
-        assert program is not None
-        program.save(buf)  # type: ignore[arg-type]
-    quiet.setLevel(level)
-    return buf.getvalue()
+    inputs, outputs = [RANGES_IN, BASE_IN, COMMAND_IN, STATE_IN], [NEXT_OUT, STATE_OUT]
+    return torch_to_onnx(graph, example, inputs, outputs)
 
 
 def fed_back_parity(
