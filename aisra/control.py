@@ -52,7 +52,6 @@ from aisra.front_blind import (
     FRONT_BLIND_MODES,
     FrontBlind,
     check_front_blind,
-    invalid_share,
 )
 from aisra.labels import BURGER_MAX_ANGULAR, BURGER_MAX_LINEAR, CLASS_NAMES
 from aisra.mounting import nearest_ahead
@@ -242,10 +241,8 @@ class Controller:
             probs = self.policy.predict_proba(pre.ranges)[0]
         if not np.isfinite(probs).all():
             return self._unusable()
-        nearest = self._nearest_front(r, geometry)
-        self._blind.update(
-            invalid_share(r, geometry, self._front_beams(geometry)), self.config.front_blind_share
-        )
+        nearest, blind_share = self._front(r, geometry)
+        self._blind.update(blind_share, self.config.front_blind_share)
         top = int(probs.argmax())
         if probs[top] < self.config.min_confidence:
             self.stats.low_confidence += 1
@@ -302,16 +299,24 @@ class Controller:
                 return c
         return cls  # unreachable
 
-    def _nearest_front(self, ranges: npt.NDArray[np.float32], geometry: ScanGeometry) -> float:
+    def _front(
+        self, ranges: npt.NDArray[np.float32], geometry: ScanGeometry
+    ) -> tuple[float, float]:
+        """The nearest valid raw return in the stop sector (m; inf: none) and the share of the
+        sector's beams whose returns are invalid, from one pass over the sector."""
+        beams = self._front_beams(geometry)
+        if not len(beams):
+            share = 0.0
+            ok = sector = None
+        else:
+            sector = ranges[beams]
+            ok = valid_returns(sector, geometry)
+            share = 1.0 - np.count_nonzero(ok) / len(beams)
         if geometry.has_origin:  # a mounting offset: bearings and distances from the base
-            return nearest_ahead(ranges, geometry, self.config.stop_half_angle)
-        front = self._masks.get(geometry)
-        if front is None:
-            front = self._front_mask(geometry)
-        if not len(front.beams):
-            return math.inf
-        sector = ranges[front.beams]
-        return float(np.where(valid_returns(sector, geometry), sector, np.inf).min())
+            return nearest_ahead(ranges, geometry, self.config.stop_half_angle), share
+        if ok is None or sector is None:
+            return math.inf, share
+        return float(np.where(ok, sector, np.inf).min()), share
 
     def _front_beams(self, geometry: ScanGeometry) -> npt.NDArray[np.intp]:
         """The sensor beams within ``stop_half_angle`` of straight ahead (cached per geometry)."""
