@@ -311,15 +311,8 @@ class SalvageReader:
 
     def _make_readable(self, path: Path) -> None:
         """A .db3 cut short is refused whole by sqlite: copy it and fix its page count."""
-        try:
-            db = sqlite3.connect(f"file:{path}?mode=ro&immutable=1", uri=True)
-            try:
-                db.execute("SELECT name FROM sqlite_master").fetchall()
-                return
-            finally:
-                db.close()
-        except sqlite3.DatabaseError:
-            pass
+        if _sqlite_opens(path):
+            return
         with path.open("rb") as f:
             head = f.read(100)
         if len(head) < 100 or not head.startswith(SQLITE_MAGIC):
@@ -883,3 +876,18 @@ def ros1_index_problem(path: Path) -> str:
     if index_pos >= size:
         return f"the index is missing (it was to start at byte {index_pos:,})"
     return f"the index (from byte {index_pos:,}) is damaged"
+
+
+def _sqlite_opens(path: Path) -> bool:
+    """Whether sqlite reads ``path``'s schema as it is (read-only, untouched)."""
+    try:
+        db = sqlite3.connect(f"file:{path}?mode=ro&immutable=1", uri=True)
+    except sqlite3.DatabaseError:
+        return False
+    try:
+        db.execute("SELECT name FROM sqlite_master").fetchall()
+        return True
+    except sqlite3.DatabaseError:
+        return False
+    finally:
+        db.close()

@@ -1,31 +1,11 @@
 """The simulated laser's invalid returns, drawn from a fitted sensor model (numpy only).
 
-A :class:`DropoutModel` is the ``model:`` part of a laser profile (:mod:`sim.profile`). Per scan,
-a beam's return is lost when any of these holds:
-
-- **dead sector**: its bearing lies in one of ``dead_sectors_deg`` (the robot's own body and
-  mounts): always invalid;
-- **latent field**: a Gaussian field over bearing, ``z_t = ρ·z_{t-1} + √(1-ρ²)·(k ⊛ ε_t)``, with
-  ``ε_t`` white noise, ``k`` a circular Gaussian kernel of σ ``bearing_correlation_deg`` with a
-  share ``flicker`` of its variance on the beam itself (normalised so that ``z`` has unit
-  variance) and ``ρ = time_correlation``, exceeds the beam's threshold
-  ``Φ⁻¹(1 − p_beam)``, where ``p_beam`` is ``dropout_by_bearing`` at the beam's bearing. So each
-  beam is invalid with probability ``p_beam``; the kernel makes invalid returns contiguous in
-  bearing and ``ρ`` makes them persist from scan to scan (an AR(1), i.e. Markov, process per
-  beam, correlated across neighbouring beams);
-- **dark surface** (:class:`sim.laser.Laser`, which knows the hit cell): the world's occupied
-  cells are grouped in square tiles of ``dark_tile_m``; each tile is dark with probability
-  ``dark_share`` (drawn once per world from ``dark_seed``, so every driver sees the same dark
-  walls), and a dark surface returns nothing when it is farther than ``dark_range_m`` (0: at
-  any range);
-
-and independently a beam reports a **spurious far return**, uniform in
-``[spurious_min_m, spurious_max_m]``, with probability ``spurious_share``, whatever it saw.
-
-:func:`draw_masks` gives invalid-return masks (dead sectors + field) for any beam layout
-without a world: what a training augmentation needs. The model and the mask drawing live in
-:mod:`data_tools.masks` (so that training need not import the simulator); this module re-exports
-them and adds the dark surfaces.
+The model (:class:`DropoutModel`: dead sectors, a latent field persistent in time and
+contiguous in bearing, spurious far returns) and the mask drawing (:func:`draw_masks`) live in
+:mod:`data_tools.masks`, where they are documented, so that training need not import the
+simulator; this module re-exports them and adds the dark surfaces, which need the world: a share
+of the world's occupied tiles is "dark" and returns nothing beyond a set range
+(:class:`sim.laser.Laser` knows the hit cell).
 """
 
 from __future__ import annotations
