@@ -6,14 +6,9 @@ stamp may be an rclpy message, a rosbags message or anything with ``sec`` and ``
 
 from __future__ import annotations
 
-from typing import Any, Protocol
+from typing import Any
 
 NS_PER_S = 1_000_000_000
-
-
-class Stamp(Protocol):
-    sec: int
-    nanosec: int
 
 
 def stamp_to_ns(stamp: Any) -> int:

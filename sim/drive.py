@@ -87,15 +87,7 @@ def score_table(scores: Sequence[dict[str, Any]]) -> str:
             v = s.get(key)
             cells.append("—" if v is None else fmt.format(v))
         rows.append(cells)
-    widths = [max(len(r[i]) for r in rows) for i in range(len(header))]
-    lines = [
-        "  ".join(
-            c.ljust(w) if i == 0 else c.rjust(w)
-            for i, (c, w) in enumerate(zip(r, widths, strict=True))
-        )
-        for r in rows
-    ]
-    lines.insert(1, "  ".join("-" * w for w in widths))
+    lines = text_table(rows)
     world = scores[0]["world"] if scores else ""
     return f"closed-loop score in world {world!r}\n" + "\n".join(lines)
 
@@ -135,3 +127,18 @@ def drive_report(
             for ep in episodes
         },
     }
+
+
+def text_table(rows: list[list[str]]) -> list[str]:
+    """``rows`` (the first is the header) as aligned text lines: the first column left-aligned,
+    the others right-aligned, a rule under the header."""
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    lines = [
+        "  ".join(
+            c.ljust(w) if i == 0 else c.rjust(w)
+            for i, (c, w) in enumerate(zip(r, widths, strict=True))
+        )
+        for r in rows
+    ]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return lines

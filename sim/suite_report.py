@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from sim.drive import text_table
 from sim.suite_stats import mean_ci, paired, pooled_ratio_ci, wilson
 
 if TYPE_CHECKING:
@@ -429,15 +430,7 @@ def summary_text(report: dict[str, Any]) -> str:
         scale = 100.0 if key == "success" else 1.0
         digits = 2 if key in ("interventions", "collisions_per_km") else 1
         rows.append([LABELS[key], *(_fmt(report["overall"][n][key], scale, digits) for n in names)])
-    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
-    lines = [
-        "  ".join(
-            c.ljust(w) if i == 0 else c.rjust(w)
-            for i, (c, w) in enumerate(zip(r, widths, strict=True))
-        )
-        for r in rows
-    ]
-    lines.insert(1, "  ".join("-" * w for w in widths))
+    lines = text_table(rows)
     s = report["suite"]
     head = (
         f"suite {s['name']!r}: {s['worlds']} worlds × {s['runs_per_world']} runs × "
