@@ -34,10 +34,13 @@ test: lint typecheck pytest
 # The robot's install in venvs holding only numpy, onnxruntime and ROS from pip (made under
 # .venv-robot/ by scripts/robot_env.py): colcon build, the installed node driven over DDS, and
 # the node's own tests. `make test` runs the same through tests/robot/test_robot_envs.py.
-ROBOT_ENVS ?= jazzy-3.10 kilted-3.12
+# A case is DISTRO-PYTHON[-EXECUTOR]: `-events` runs the node on rclpy's events executor.
+ROBOT_ENVS ?= jazzy-3.10 kilted-3.12 kilted-3.12-events
 robot-test:
 	set -e; for e in $(ROBOT_ENVS); do \
-	  $(PYTHON) scripts/robot_env.py test --distro $${e%-*} --python $${e#*-} -q; done
+	  set -- $$(echo $$e | tr - ' '); \
+	  AISRA_NODE_EXECUTOR=$${3:-single} $(PYTHON) scripts/robot_env.py test --distro $$1 --python $$2 -q; \
+	done
 
 robot-wheels:  # every robot-side pip dependency has aarch64 wheels (see docs/node.md)
 	$(PYTHON) scripts/robot_env.py wheels

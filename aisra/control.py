@@ -23,6 +23,12 @@ Per scan (:meth:`Controller.step`):
    sector's raw returns are invalid for ``front_blind_scans`` scans in a row, ``front_blind``
    ``slow`` scales forward motion by ``front_blind_scale`` and ``stop`` suppresses it, reason
    :data:`FRONT_BLIND`; ``free`` (the default) does nothing.
+7. The clearance check (:mod:`aisra.clearance`), when ``clearance_distance`` > 0: forward
+   motion is suppressed, reason :data:`CLEARANCE`, when sweeping a disc of
+   ``clearance_half_width`` along the command's arc for ``clearance_distance`` m would bring it
+   onto a valid return of this scan or of the last ``clearance_memory`` seconds (remembered
+   returns moved by the commands sent since); a command that does not turn then turns in place
+   at ``clearance_turn`` rad/s away from what blocks it (0: it stands). Off by default.
 
 "Straight ahead" is the geometry's angle 0: pass a geometry in the robot's base frame
 (:meth:`aisra.mounting.Mounting.geometry`) and both the model input and the stop zone are the
@@ -43,6 +49,16 @@ from typing import TYPE_CHECKING, Literal, NamedTuple
 import numpy as np
 import numpy.typing as npt
 
+from aisra.clearance import (
+    CLEARANCE,
+    DEFAULT_CLEARANCE_DISTANCE,
+    DEFAULT_CLEARANCE_HALF_WIDTH,
+    DEFAULT_CLEARANCE_MEMORY,
+    DEFAULT_CLEARANCE_TURN,
+    Clearance,
+    check_clearance,
+    reach_of,
+)
 from aisra.errors import AisraError, ScanError
 from aisra.front_blind import (
     DEFAULT_FRONT_BLIND_SCALE,
@@ -68,7 +84,14 @@ STOP_ZONE = "stop_zone"
 LOW_CONFIDENCE = "low_confidence"
 UNUSABLE_SCAN = "unusable_scan"
 STOPPED = "stopped"  # Controller.stop(): watchdog, disengage
-REASONS: tuple[str, ...] = (STOP_ZONE, LOW_CONFIDENCE, UNUSABLE_SCAN, STOPPED, FRONT_BLIND)
+REASONS: tuple[str, ...] = (
+    STOP_ZONE,
+    LOW_CONFIDENCE,
+    UNUSABLE_SCAN,
+    STOPPED,
+    FRONT_BLIND,
+    CLEARANCE,
+)
 FrontBlindMode = Literal["free", "slow", "stop"]
 
 DEFAULT_STOP_DISTANCE = 0.20  # m
@@ -97,6 +120,11 @@ class ControlConfig:
     front_blind_share: float = DEFAULT_FRONT_BLIND_SHARE  # of the stop sector's beams invalid
     front_blind_scale: float = DEFAULT_FRONT_BLIND_SCALE  # slow: factor on forward speed
     front_blind_scans: int = DEFAULT_FRONT_BLIND_SCANS  # consecutive blind scans before it acts
+    # The sweep along the commanded motion (aisra.clearance); 0 m: off.
+    clearance_distance: float = DEFAULT_CLEARANCE_DISTANCE  # m of travel checked ahead
+    clearance_half_width: float = DEFAULT_CLEARANCE_HALF_WIDTH  # m: footprint radius + margin
+    clearance_memory: float = DEFAULT_CLEARANCE_MEMORY  # s a valid return is remembered
+    clearance_turn: float = DEFAULT_CLEARANCE_TURN  # rad/s away when a straight command is blocked
 
     def validate(self) -> None:
         """Raise :class:`AisraError` naming the first setting that cannot be used."""
@@ -136,6 +164,12 @@ class ControlConfig:
         check_front_blind(
             self.front_blind, self.front_blind_share, self.front_blind_scale, self.front_blind_scans
         )
+        check_clearance(
+            self.clearance_distance,
+            self.clearance_half_width,
+            self.clearance_memory,
+            self.clearance_turn,
+        )
 
 
 class Decision(NamedTuple):
@@ -163,6 +197,7 @@ class ControlStats:
     stop_zone: int = 0
     low_confidence: int = 0
     front_blind: int = 0  # commands the front_blind setting slowed or stopped
+    clearance: int = 0  # commands the clearance check stopped
 
 
 _NO_PROBABILITIES = np.zeros(0, dtype=np.float32)
@@ -205,6 +240,7 @@ class Controller:
         self._next = 0
         self._last = (0.0, 0.0)
         self._blind = FrontBlind()
+        self._clearance = Clearance()
         # A model with memory (aisra.policy.StepState): its state starts afresh here (node
         # start), on reset() (watchdog, re-enable) and when the scan stamps jump.
         self._stateful = bool(getattr(policy, "stateful", False))
@@ -243,6 +279,10 @@ class Controller:
             return self._unusable()
         nearest, blind_share = self._front(r, geometry)
         self._blind.update(blind_share, self.config.front_blind_share)
+        c = self.config
+        if c.clearance_distance > 0.0:
+            reach = reach_of(c.clearance_distance, c.clearance_half_width)
+            self._clearance.update(r, geometry, self._last, stamp, reach, c.clearance_memory)
         top = int(probs.argmax())
         if probs[top] < self.config.min_confidence:
             self.stats.low_confidence += 1
@@ -272,6 +312,13 @@ class Controller:
             if blind:
                 self.stats.front_blind += 1
                 reason = FRONT_BLIND
+            if self._clearance.blocked(
+                linear, angular, c.clearance_distance, c.clearance_half_width
+            ):
+                self.stats.clearance += 1
+                linear, reason = 0.0, CLEARANCE
+                if angular == 0.0:
+                    angular = min(c.clearance_turn, c.max_angular) * self._clearance.side
         self._last = (linear, angular)
         name = self.classes[cls] if cls >= 0 else ""
         return Decision(linear, angular, cls, name, probs, reason, nearest)
@@ -349,6 +396,12 @@ class Controller:
             self._next = 0
         if config.stop_half_angle != self.config.stop_half_angle:
             self._masks = {}
+        old = self.config
+        if (config.clearance_distance, config.clearance_memory) != (
+            old.clearance_distance,
+            old.clearance_memory,
+        ):
+            self._clearance.reset()  # no stale points from before the check was (re)configured
         self.config = config
         self.table = table
 
@@ -358,6 +411,7 @@ class Controller:
         """Forget the vote window, the held command, the count of blind scans and a stateful
         model's memory (counters stay)."""
         self._blind.reset()
+        self._clearance.reset()
         self._filled = 0
         self._next = 0
         self._last = (0.0, 0.0)
@@ -387,6 +441,7 @@ class Controller:
 
 
 __all__ = [
+    "CLEARANCE",
     "FRONT_BLIND",
     "FRONT_BLIND_MODES",
     "LOW_CONFIDENCE",

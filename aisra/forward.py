@@ -363,7 +363,8 @@ class RideThrough:
         """Whether the watchdog should leave the robot to the ride-through now."""
         if self.last_real is None or self.done or self._next is None:
             return False
-        return now - self.last_real < self.period + self.config.horizon
+        # a clock that went back (a simulator restarted, a bag looped) holds nothing
+        return 0.0 <= now - self.last_real < self.period + self.config.horizon
 
     def on_real(self, ranges: npt.ArrayLike, linear: float, angular: float, now: float) -> None:
         """A real scan arrived (it wins: blind driving ends) and ``(linear, angular)`` was sent."""

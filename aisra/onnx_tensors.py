@@ -4,6 +4,11 @@ Only what the adaptive readout needs (:mod:`aisra.readout`): ``ModelProto.graph`
 ``GraphProto.initializer`` (field 5) → ``TensorProto`` (``dims`` 1, ``data_type`` 2, ``name`` 8,
 ``raw_data`` 9, ``float_data`` 4). Every other byte of the model is kept as it was, so the graph
 that onnxruntime runs is unchanged but for the replaced weights.
+
+:func:`overridable` lists named initializers as graph inputs too (``GraphProto.input``, field
+11: ``ValueInfoProto`` name 1, type 2 → ``TypeProto.tensor_type`` 1 → ``elem_type`` 1, ``shape``
+2 → ``dim`` 1 → ``dim_value`` 1), which makes onnxruntime take a value for them from the feed
+when one is given (the initializer otherwise): the adapted readout runs inside the graph.
 """
 
 from __future__ import annotations
@@ -148,4 +153,29 @@ def replace_initializers(model: bytes, values: Mapping[str, npt.ArrayLike]) -> b
     return b"".join(_ld(7, graph) if field == 7 else whole for field, _, whole, _ in _fields(model))
 
 
-__all__ = ["read_initializers", "replace_initializers"]
+def _value_info(name: str, dims: list[int]) -> bytes:
+    shape = b"".join(_ld(1, _enc_varint(1 << 3) + _enc_varint(d)) for d in dims)
+    tensor = _enc_varint(1 << 3) + _enc_varint(FLOAT) + _ld(2, shape)
+    return _ld(1, name.encode("utf-8")) + _ld(2, _ld(1, tensor))
+
+
+def overridable(model: bytes, names: set[str]) -> bytes:
+    """The model's bytes with the named float32 initializers also listed as graph inputs."""
+    graph = _graph(model)
+    dims = {}
+    for field, _, _, p in _fields(graph):
+        if field == 5 and isinstance(p, bytes):
+            name, d, dtype, _ = _tensor(p)
+            if name in names and dtype == FLOAT:
+                dims[name] = d
+    if set(dims) != names:
+        raise ModelError(
+            f"the ONNX graph has no float initializer {', '.join(sorted(names - set(dims)))}"
+        )
+    extra = b"".join(_ld(11, _value_info(n, dims[n])) for n in sorted(names))
+    return b"".join(
+        _ld(7, graph + extra) if field == 7 else whole for field, _, whole, _ in _fields(model)
+    )
+
+
+__all__ = ["overridable", "read_initializers", "replace_initializers"]

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -119,6 +120,7 @@ class OnnxPolicy:
                 f"(available: {', '.join(available)})",
                 onnx_path,
             )
+        self._session_options, self._session_providers = options, wanted
         try:
             self.session = ort.InferenceSession(str(onnx_path), options, providers=wanted)
         except Exception as e:  # onnxruntime raises its own exception types for corrupt files
@@ -178,7 +180,7 @@ class OnnxPolicy:
         row = np.ascontiguousarray(x, dtype=np.float32).reshape(1, self.meta.beams)
         st = self.state
         feed = {self._input: row, st.input: st.current(row)}
-        probs, new = self.session.run(st.outputs(self._outputs[0]), feed)
+        probs, new = self._run(st.outputs(self._outputs[0]), feed)
         out: npt.NDArray[np.float32] = probs[0]
         if np.isfinite(out).all() and np.isfinite(new).all():
             st.commit(new)
@@ -208,8 +210,13 @@ class OnnxPolicy:
             self.state.restore(saved)
             return result
         x2 = np.ascontiguousarray(x, dtype=np.float32).reshape(-1, self.meta.beams)
-        out: npt.NDArray[np.float32] = self.session.run(self._outputs, {self._input: x2})[0]
+        out: npt.NDArray[np.float32] = self._run(self._outputs, {self._input: x2})[0]
         return out
+
+    def _run(self, outputs: list[str], feed: dict[str, npt.NDArray[np.float32]]) -> list[Any]:
+        """One onnxruntime run (a subclass may feed more, see :mod:`aisra.readout`)."""
+        result: list[Any] = self.session.run(outputs, feed)
+        return result
 
     def predict_scan(
         self, ranges: npt.ArrayLike, geometry: ScanGeometry

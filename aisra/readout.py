@@ -1,20 +1,32 @@
 """The adaptable readout: onnxruntime runs the features, a small numpy readout gives the classes.
 
 How a model is split (docs/node.md, "Learning from corrections"): the model file is not split.
-An ESN's step graph already returns its reservoir state (``state_out``), which is the readout's
-input, and its readout is two float32 initializers, ``W_out`` ``[units, classes]`` and ``b_out``
-``[classes]`` (temperature included), read from ``model.onnx`` by :mod:`aisra.onnx_tensors`.
-So ``probabilities = softmax([state_out, 1] · W)`` with ``W = [W_out; b_out]``; while the
-readout is the exported one the graph's own probabilities are used, once adapted the numpy
-readout's. Saving writes the same graph with ``W_out``/``b_out`` replaced, so the saved model
-gives the adapted probabilities in onnxruntime, loadable anywhere unchanged; no pickle.
+Its graph returns, next to the probabilities, the readout's input (the *features*), and its
+readout is two float32 initializers (a weight and a bias) that ``model.json``'s
+``training.readout`` names, read from ``model.onnx`` by :mod:`aisra.onnx_tensors`:
 
-Learning: RLS (:mod:`aisra.rls`) on the temperature-scaled logits with targets
-``T · one-hot`` (``T`` the readout temperature from ``model.json``, else 1), which is the same
-least squares as on the unscaled ridge readout with one-hot targets.
+- ``esn``: the features are the reservoir state (``state_out``, the step graph's second output);
+  the readout ``W_out`` ``[units, classes]`` and ``b_out`` ``[classes]``, temperature included;
+- ``mlp`` (exported by ``training.export`` since on-line adaptation came in): the features are
+  the last hidden layer after its ReLU (output ``features``); the readout the output layer's
+  Gemm, weight ``[classes, hidden]`` (``layout`` ``"out_in"``: Gemm ``transB``) and bias.
 
-Kinds: ``esn`` only. An MLP's last hidden layer would need the exporter to return it as a second
-output; a history model likewise. :func:`adaptable` says whether a model can adapt.
+So ``probabilities = softmax([features, 1] · W)`` with ``W = [Wᵀ or W; b]`` (``[in, out]``),
+which RLS learns in float64. The graph computes it either way: while the readout is the exported
+one the model's own session runs; once adapted, a second session of the same graph with the two
+initializers overridable (:func:`aisra.onnx_tensors.overridable`) is fed the float32 readout, so
+the probabilities are still the graph's softmax, computed once, and a scan costs what it cost
+before. Saving writes the same graph with the two initializers replaced (in their own layout),
+so the saved model gives the adapted probabilities in onnxruntime, loadable anywhere unchanged;
+no pickle.
+
+Learning: RLS (:mod:`aisra.rls`) on the logits with targets ``T · one-hot``: ``T`` is
+``training.readout.target`` (an MLP's: its typical logit margin on the train split), else the
+readout temperature (the ESN: the same least squares as on the unscaled ridge readout with
+one-hot targets), else 1.
+
+A model without such a readout (a history model; an MLP exported before, whose graph has no
+features output) loads as a plain :class:`OnnxPolicy`; :func:`not_adaptable` says why.
 """
 
 from __future__ import annotations
@@ -31,21 +43,48 @@ import numpy.typing as npt
 
 from aisra.artifact import MODEL_ONNX, ModelMeta, write_artifact
 from aisra.errors import ModelError
-from aisra.onnx_tensors import read_initializers, replace_initializers
+from aisra.onnx_tensors import overridable, read_initializers, replace_initializers
 from aisra.policy import OnnxPolicy
 from aisra.rls import RLS, Update
 
-DEFAULT_READOUT = {"weights": "W_out", "bias": "b_out"}
+ESN_READOUT = {"weights": "W_out", "bias": "b_out", "layout": "in_out"}
+LAYOUTS = ("in_out", "out_in")
+F32 = npt.NDArray[np.float32]
+
+
+def _info(meta: ModelMeta) -> dict[str, Any] | None:
+    info = meta.training.get("readout") if isinstance(meta.training, dict) else None
+    return info if isinstance(info, dict) else None
+
+
+def not_adaptable(meta: ModelMeta) -> str | None:
+    """Why the model cannot adapt on line, or None when it can."""
+    info = _info(meta)
+    if meta.kind == "esn":
+        return None
+    if meta.kind == "mlp":
+        keys = ("features", "weights", "bias")
+        if info is None or not all(isinstance(info.get(k), str) for k in keys):
+            return (
+                "this MLP was exported before on-line adaptation (its graph has no features "
+                "output, model.json no training.readout); export it again with aisra-train"
+            )
+        return None
+    return f"a {meta.kind!r} model has no adaptable readout (esn and mlp models adapt)"
 
 
 def readout_info(meta: ModelMeta) -> dict[str, Any] | None:
-    """``{"weights", "bias", "temperature"}`` of an adaptable model, else None."""
-    if meta.kind != "esn":
+    """``{"features", "weights", "bias", "layout", "target"}`` of an adaptable model, else None
+    (``features`` None for an ESN: its state is the features)."""
+    if not_adaptable(meta) is not None:
         return None
-    info = meta.training.get("readout") if isinstance(meta.training, dict) else None
-    out: dict[str, Any] = dict(DEFAULT_READOUT) | (info if isinstance(info, dict) else {})
-    t = out.get("temperature", meta.training.get("temperature", 1.0))
-    out["temperature"] = float(t) if isinstance(t, int | float) and t > 0 else 1.0
+    given = _info(meta) or {}
+    base: dict[str, Any] = dict(ESN_READOUT) if meta.kind == "esn" else {"layout": "in_out"}
+    out = base | given
+    if meta.kind == "esn":
+        out["features"] = None
+    t = out.get("target", out.get("temperature", meta.training.get("temperature", 1.0)))
+    out["target"] = float(t) if isinstance(t, int | float) and t > 0 else 1.0
     return out
 
 
@@ -53,17 +92,20 @@ def adaptable(meta: ModelMeta) -> bool:
     return readout_info(meta) is not None
 
 
-def _softmax(z: npt.NDArray[np.float64]) -> npt.NDArray[np.float32]:
-    e = np.exp(z - z.max())
-    out: npt.NDArray[np.float32] = (e / e.sum()).astype(np.float32)
+def _softmax(z: npt.NDArray[np.floating[Any]]) -> F32:
+    e = np.exp(z - z.max(axis=-1, keepdims=True))
+    out: F32 = (e / e.sum(axis=-1, keepdims=True)).astype(np.float32)
     return out
 
 
 class AdaptivePolicy(OnnxPolicy):
-    """An :class:`OnnxPolicy` whose ESN readout can be learned on line (see the module doc).
+    """An :class:`OnnxPolicy` whose readout can be learned on line (see the module doc).
 
-    :attr:`features` is ``[state, 1]`` after the last :meth:`step_proba` that advanced the state
-    (None otherwise); :meth:`learn` makes it an example of a class.
+    :attr:`features` is ``[features, 1]`` (float64) of the last scan that gave finite ones
+    (None otherwise), built only when asked for (learning); :meth:`learn` makes it an example of
+    a class. The per-scan path keeps an ESN's float32 state as onnxruntime returned it (no copy)
+    and an MLP's scan (its hidden layer is computed only when asked for); once adapted it feeds
+    the contiguous float32 readout to the graph.
     """
 
     def __init__(
@@ -77,72 +119,131 @@ class AdaptivePolicy(OnnxPolicy):
         max_drift: float = math.inf,
     ) -> None:
         super().__init__(model_dir, providers, intra_op_threads)
+        onnx_path = self.model_dir / MODEL_ONNX
+        reason = not_adaptable(self.meta)
         info = readout_info(self.meta)
-        if info is None:
-            raise ModelError(f"a {self.meta.kind!r} model has no adaptable readout", model_dir)
-        self.onnx_bytes = (self.model_dir / MODEL_ONNX).read_bytes()
+        if reason is not None or info is None:
+            raise ModelError(reason or "no adaptable readout", model_dir)
+        if info["layout"] not in LAYOUTS:
+            raise ModelError(
+                f"training.readout.layout must be one of {', '.join(LAYOUTS)}, got "
+                f"{info['layout']!r}",
+                self.model_dir / "model.json",
+            )
+        if self.state is not None:
+            units = int(self.state.shape[-1])
+        else:
+            shapes = {o.name: o.shape for o in self.session.get_outputs()}
+            if info["features"] not in shapes:
+                raise ModelError(
+                    f"the graph has no features output {info['features']!r} "
+                    "(model.json training.readout)",
+                    onnx_path,
+                )
+            units = shapes[info["features"]][-1]
+        self._features_out = [str(info["features"])]
+        self.onnx_bytes = onnx_path.read_bytes()
         names = {info["weights"], info["bias"]}
         found = read_initializers(self.onnx_bytes, names)
         if set(found) != names:
             raise ModelError(
                 f"model.onnx has no readout initializers {', '.join(sorted(names - set(found)))}",
-                self.model_dir / MODEL_ONNX,
+                onnx_path,
             )
         w, b = found[info["weights"]], found[info["bias"]]
+        if info["layout"] == "out_in":
+            w = w.T
         n_classes = len(self.meta.classes)
-        assert self.state is not None
-        units = self.state.shape[-1]
         if w.shape != (units, n_classes) or b.shape != (n_classes,):
             raise ModelError(
-                f"readout {list(w.shape)}/{list(b.shape)} does not fit {units} units and "
+                f"readout {list(w.shape)}/{list(b.shape)} does not fit {units} features and "
                 f"{n_classes} classes",
-                self.model_dir / MODEL_ONNX,
+                onnx_path,
             )
         self.info = info
-        self.temperature = float(info["temperature"])
+        self.target = float(info["target"])
         self.rls = RLS(np.vstack([w, b[None, :]]), forgetting, alpha, max_drift)
-        self._state: npt.NDArray[np.float32] | None = None
+        # The same graph with the readout's initializers overridable: once adapted, the readout
+        # is fed to it and onnxruntime computes the probabilities (softmax once, in the graph).
+        import onnxruntime as ort
+
+        options = self._session_options
+        options.log_severity_level = 3  # not the warning that the readout is not constant
+        self._adapted_session = ort.InferenceSession(
+            overridable(self.onnx_bytes, names), options, providers=self._session_providers
+        )
+        self._w_name, self._b_name = str(info["weights"]), str(info["bias"])
+        self._row: F32 | None = None  # an MLP's last single scan, until its features are asked for
+        self._z: F32 | None = None
         self._sync()
         self.corrections = dict.fromkeys(self.meta.classes, 0)
         self.adapted = False
 
     def _sync(self) -> None:
-        """The float32 copy of the readout that the per-scan path multiplies with."""
-        self._w32 = np.ascontiguousarray(self.rls.W[:-1], dtype=np.float32)
-        self._b32 = self.rls.W[-1].astype(np.float32)
+        """The float32 readout fed to the graph, in the graph's own layout, contiguous."""
+        w = self.rls.W[:-1]
+        self._w_feed = np.ascontiguousarray(
+            w.T if self.info["layout"] == "out_in" else w, dtype=np.float32
+        )
+        self._b_feed = np.ascontiguousarray(self.rls.W[-1], dtype=np.float32)
 
     @property
     def features(self) -> npt.NDArray[np.float64] | None:
-        """``[state, 1]`` after the last step that advanced the state, else None."""
-        if self._state is None:
-            return None
-        return np.r_[self._state.reshape(-1).astype(np.float64), 1.0]
+        """``[features, 1]`` of the last scan that gave finite ones, else None.
 
-    def step_proba(self, x: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
-        assert self.state is not None
-        before = self.state.value
-        probs = super().step_proba(x)
-        if self.state.value is before:  # the state did not advance (non-finite output)
-            self._state = None
-            return probs
-        self._state = self.state.value  # a new array each step: keeping it is safe
-        if not self.adapted:
-            return probs
-        z = self._state[0] @ self._w32 + self._b32
-        e = np.exp(z - z.max())
-        out: npt.NDArray[np.float32] = e / e.sum()
+        An ESN's are its state, which every step computes anyway; an MLP's hidden layer is
+        fetched from the graph only here (when learning, after the command), on the last scan."""
+        z = self._z
+        if z is None and self._row is not None:
+            row = np.ascontiguousarray(self._row, dtype=np.float32).reshape(1, -1)
+            h = self.session.run(self._features_out, {self._input: row})[0]
+            self._row = None
+            if np.isfinite(h).all():
+                z = self._z = h[0]
+        if z is None:
+            return None
+        out = np.empty(z.shape[-1] + 1)
+        out[:-1] = z
+        out[-1] = 1.0
         return out
 
-    def readout_proba(self, features: npt.NDArray[np.float64]) -> npt.NDArray[np.float32]:
+    def _run(self, outputs: list[str], feed: dict[str, npt.NDArray[np.float32]]) -> list[Any]:
+        if not self.adapted:
+            result: list[Any] = self.session.run(outputs, feed)
+            return result
+        feed[self._w_name] = self._w_feed
+        feed[self._b_name] = self._b_feed
+        result = self._adapted_session.run(outputs, feed)
+        return result
+
+    def step_proba(self, x: npt.NDArray[np.float32]) -> F32:
+        st = self.state
+        if st is None:
+            return self.predict_proba(x)[0]
+        before = st.value
+        probs = super().step_proba(x)
+        # The state is the features; it did not advance when the output was not finite.
+        self._z = None if st.value is before else st.value[0]
+        return probs
+
+    def predict_proba(self, x: npt.NDArray[np.float32]) -> F32:
+        probs = super().predict_proba(x)
+        if self.state is None:  # the scan is kept (not copied: a caller's new array per scan)
+            self._z = None
+            self._row = x if x.size == self.meta.beams else None
+        return probs
+
+    def readout_proba(self, features: npt.NDArray[np.float64]) -> F32:
+        """The readout (float64) on ``[features, 1]`` rows."""
         return _softmax(features @ self.rls.W)
 
     def learn(self, class_index: int, features: npt.NDArray[np.float64] | None = None) -> Update:
-        """One correction: the features (default: the last step's) are an example of the class."""
+        """One correction: the features (default: the last scan's) are an example of the class."""
         z = self.features if features is None else features
         if z is None:
             raise ValueError("no features to learn from (no step yet, or it gave none)")
         target = np.zeros(len(self.meta.classes))
-        target[class_index] = self.temperature
+        target[class_index] = self.target
         result = self.rls.update(z, target)
         if result.accepted:
             self._sync()
@@ -162,10 +263,11 @@ class AdaptivePolicy(OnnxPolicy):
         self.rls.max_drift = float(max_drift)
 
     def adapted_onnx(self) -> bytes:
-        w = self.rls.W
+        w = self.rls.W[:-1].astype(np.float32)
+        if self.info["layout"] == "out_in":
+            w = np.ascontiguousarray(w.T)
         return replace_initializers(
-            self.onnx_bytes,
-            {self.info["weights"]: w[:-1].astype(np.float32), self.info["bias"]: w[-1]},
+            self.onnx_bytes, {self.info["weights"]: w, self.info["bias"]: self.rls.W[-1]}
         )
 
     def save(self, out_dir: Path | str, extra: dict[str, Any] | None = None) -> ModelMeta:
@@ -202,4 +304,4 @@ def class_of_command(
     return int(d.argmin())
 
 
-__all__ = ["AdaptivePolicy", "adaptable", "class_of_command", "readout_info"]
+__all__ = ["AdaptivePolicy", "adaptable", "class_of_command", "not_adaptable", "readout_info"]

@@ -108,6 +108,17 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("bags", nargs="+", type=Path, metavar="BAG")
     i.add_argument("--scan-topic", default="/scan")
     i.add_argument("--json", action="store_true", help="print JSON")
+
+    lib = add_command(
+        sub,
+        "masks",
+        cmd_masks,
+        help="bags → a mask library (.npz): which returns were invalid, without the ranges",
+        quiet=False,
+    )
+    lib.add_argument("bags", nargs="+", type=Path, metavar="BAG")
+    lib.add_argument("-o", "--output", type=Path, required=True, metavar="LIB.npz")
+    lib.add_argument("--scan-topic", default="/scan")
     return p
 
 
@@ -115,6 +126,27 @@ def cmd_info(args: argparse.Namespace) -> int:
     for path in args.bags:
         info = bag_info(path, args.scan_topic)
         print(json.dumps(info, indent=2) if args.json else format_info(info))
+    return 0
+
+
+def cmd_masks(args: argparse.Namespace) -> int:
+    from data_tools.mask_library import library_from_bags, save_library
+
+    out: Path = args.output
+    if out.suffix != ".npz":
+        raise AisraError("the mask library must be an .npz file", out)
+    if out.exists():
+        raise AisraError("exists already; not overwriting", out)
+    lib = library_from_bags(args.bags, args.scan_topic)
+    save_library(lib, out)
+    summary = {
+        "library": str(out),
+        "scans": len(lib),
+        "beams": lib.beams,
+        "recordings": len(lib.names),
+        "invalid_share": round(float(lib.masks.mean()), 4),
+    }
+    print(json.dumps(summary))
     return 0
 
 

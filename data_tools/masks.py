@@ -16,9 +16,10 @@ A :class:`DropoutModel` is the ``model:`` part of a laser profile (:mod:`sim.pro
   bearing and ``ρ`` makes them persist from scan to scan (an AR(1), i.e. Markov, process per
   beam, correlated across neighbouring beams).
 
-The dark surfaces and spurious far returns of the model need a world; they are the simulated
-laser's (:mod:`sim.dropout`, :mod:`sim.laser`). :func:`draw_masks` gives the masks of dead
-sectors and field for any beam layout without a world: what a training augmentation needs.
+The dark surfaces, glancing surfaces and spurious far returns of the model need a world; they
+are the simulated laser's (:mod:`sim.dropout`, :mod:`sim.laser`). :func:`draw_masks` gives the
+masks of dead sectors and field for any beam layout without a world: what a training
+augmentation needs.
 :func:`parse_model` reads a profile's ``model:`` mapping and :func:`load_model` a profile file
 or a built-in profile's name (the YAML files in ``sim/profiles/``, read as data).
 """
@@ -68,6 +69,10 @@ class DropoutModel:
     spurious_min_m: float = 2.0
     spurious_max_m: float = 3.5
     noise_std: float | None = None  # m; None keeps the LaserConfig's
+    # glancing surfaces: a return whose incidence angle to the surface normal exceeds
+    # glancing_deg is lost with probability glancing_share (the simulated laser's, sim.laser)
+    glancing_deg: float = 90.0
+    glancing_share: float = 0.0
 
     @property
     def has_field(self) -> bool:
@@ -80,6 +85,7 @@ class DropoutModel:
             and not self.dead_sectors_deg
             and self.dark_share <= 0
             and self.spurious_share <= 0
+            and self.glancing_share <= 0
         )
 
 
@@ -254,6 +260,7 @@ def parse_model(v: Any, name: str) -> DropoutModel:
         "flicker",
         "dark",
         "spurious",
+        "glancing",
         "noise_std_m",
     }
     m = _map(v, "model", keys)
@@ -305,6 +312,9 @@ def parse_model(v: Any, name: str) -> DropoutModel:
     kw["spurious_share"] = _num(sp.get("share", 0.0), "model.spurious.share", 0, 1)
     kw["spurious_min_m"] = _num(sp.get("min_m", 2.0), "model.spurious.min_m", 0)
     kw["spurious_max_m"] = _num(sp.get("max_m", 3.5), "model.spurious.max_m", kw["spurious_min_m"])
+    gl = _map(m.get("glancing"), "model.glancing", {"angle_deg", "share"})
+    kw["glancing_deg"] = _num(gl.get("angle_deg", 90.0), "model.glancing.angle_deg", 0, 90)
+    kw["glancing_share"] = _num(gl.get("share", 0.0), "model.glancing.share", 0, 1)
     noise = m.get("noise_std_m")
     kw["noise_std"] = None if noise is None else _num(noise, "model.noise_std_m", 0, 1)
     return DropoutModel(**kw)

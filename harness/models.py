@@ -48,6 +48,7 @@ def train_synthetic_model(
         beams=beams,
         scaler=scaler_to_dict(pipe["scale"]),
         training={"synthetic": True, "epochs": epochs, "seed": seed},
+        train_rows=x.astype(np.float32),
     )
 
 

@@ -23,6 +23,10 @@ from typing import Any
 
 from ros_nodes.interface import READY_MESSAGE
 
+# Set (``single`` or ``events``), every node started here gets ``-p executor:=<it>`` unless its
+# params name one: the node's DDS tests then run on that rclpy executor.
+EXECUTOR_ENV = "AISRA_NODE_EXECUTOR"
+
 
 class NodeExited(RuntimeError):
     """The node process ended while we waited for it; ``output`` is what it printed."""
@@ -78,7 +82,8 @@ class NodeProcess:
     """``aisra-node`` in a subprocess. Use as a context manager, or call start/stop.
 
     ``params`` become ``-p name:=value``, ``params_file`` ``--params-file``, ``remaps``
-    (``{"scan": "base_scan"}``) ``-r from:=to``. The command defaults to this Python running
+    (``{"scan": "base_scan"}``) ``-r from:=to``; ``$AISRA_NODE_EXECUTOR`` is the default of the
+    ``executor`` parameter. The command defaults to this Python running
     ``-m ros_nodes.aisra_node``. Output (stdout and stderr together) is collected in ``lines``.
     """
 
@@ -99,7 +104,10 @@ class NodeProcess:
         args = ["--ros-args"]
         if params_file is not None:
             args += ["--params-file", str(params_file)]
-        for name, value in (params or {}).items():
+        given = dict(params or {})
+        if EXECUTOR_ENV in os.environ and "executor" not in given:
+            given["executor"] = os.environ[EXECUTOR_ENV]
+        for name, value in given.items():
             args += ["-p", param_arg(name, value)]
         for src, dst in (remaps or {}).items():
             args += ["-r", f"{src}:={dst}"]
@@ -219,4 +227,11 @@ class NodeProcess:
         self.stop()
 
 
-__all__ = ["NodeExited", "NodeProcess", "default_domain_id", "param_arg", "ros_environment"]
+__all__ = [
+    "EXECUTOR_ENV",
+    "NodeExited",
+    "NodeProcess",
+    "default_domain_id",
+    "param_arg",
+    "ros_environment",
+]

@@ -17,6 +17,13 @@ The artifact is committed under ``tests/fixtures/sector_model`` so that a robot-
 environment (numpy and onnxruntime only) can run the safety layer's tests; regenerate it with
 ``python -m harness.sector_model tests/fixtures/sector_model`` (needs the ``onnx`` package,
 imported lazily). The output is byte-for-byte deterministic: no timestamps, no versions.
+
+The committed fixture is an MLP exported *before* on-line adaptation (no features output), as
+older models are: it loads and drives but cannot adapt. ``--features`` writes the adaptable
+variant (:func:`write_sector_model` with ``features=True``): the same graph with the scaled
+ranges (the input of its one linear layer) as a second output ``features``, and
+``training.readout`` naming ``weight`` (``[beams, classes]``, layout ``in_out``) and ``bias``,
+as :mod:`aisra.readout` reads them (a torch-free adaptable MLP for tests).
 """
 
 from __future__ import annotations
@@ -42,6 +49,7 @@ OPSET = 17
 IR_VERSION = 8
 INPUT_NAME = "ranges"
 OUTPUT_NAME = "probabilities"
+FEATURES_NAME = "features"
 FIXTURE = Path(__file__).resolve().parents[1] / "tests" / "fixtures" / "sector_model"
 
 
@@ -79,8 +87,11 @@ def sector_weights(
     return w.astype(np.float32)
 
 
-def onnx_bytes(classes: Sequence[str] = CLASS_NAMES, beams: int = BEAMS) -> bytes:
-    """The serialised graph: float32 ``[batch, beams]`` → ``[batch, classes]`` probabilities."""
+def onnx_bytes(
+    classes: Sequence[str] = CLASS_NAMES, beams: int = BEAMS, features: bool = False
+) -> bytes:
+    """The serialised graph: float32 ``[batch, beams]`` → ``[batch, classes]`` probabilities
+    (and, with ``features``, the scaled ranges ``[batch, beams]`` as a second output)."""
     import onnx
     from onnx import TensorProto, helper, numpy_helper
 
@@ -101,11 +112,19 @@ def onnx_bytes(classes: Sequence[str] = CLASS_NAMES, beams: int = BEAMS) -> byte
         helper.make_node("Add", ["product", "bias"], ["logits"], name="bias"),
         helper.make_node("Softmax", ["logits"], [OUTPUT_NAME], name="softmax", axis=-1),
     ]
+    outputs = [
+        helper.make_tensor_value_info(OUTPUT_NAME, TensorProto.FLOAT, ["batch", len(classes)])
+    ]
+    if features:
+        nodes.append(helper.make_node("Identity", ["shifted"], [FEATURES_NAME], name="features"))
+        outputs.append(
+            helper.make_tensor_value_info(FEATURES_NAME, TensorProto.FLOAT, ["batch", beams])
+        )
     graph = helper.make_graph(
         nodes,
         "sector_model",
         [helper.make_tensor_value_info(INPUT_NAME, TensorProto.FLOAT, ["batch", beams])],
-        [helper.make_tensor_value_info(OUTPUT_NAME, TensorProto.FLOAT, ["batch", len(classes)])],
+        outputs,
         inits,
     )
     model = helper.make_model(
@@ -120,9 +139,27 @@ def onnx_bytes(classes: Sequence[str] = CLASS_NAMES, beams: int = BEAMS) -> byte
 
 
 def write_sector_model(
-    out_dir: Path | str, classes: Sequence[str] = CLASS_NAMES, beams: int = BEAMS
+    out_dir: Path | str,
+    classes: Sequence[str] = CLASS_NAMES,
+    beams: int = BEAMS,
+    features: bool = False,
 ) -> ModelMeta:
-    """Write ``model.onnx`` and ``model.json`` to ``out_dir`` (created if need be)."""
+    """Write ``model.onnx`` and ``model.json`` to ``out_dir`` (created if need be); with
+    ``features`` the adaptable variant (see the module doc)."""
+    training: dict[str, object] = {
+        "hand_weighted": True,
+        "generator": "harness/sector_model.py",
+        "gain_per_m": GAIN,
+        "sector_half_width_deg": round(math.degrees(OBSTACLE_HALF_WIDTH), 6),
+    }
+    if features:
+        training["readout"] = {
+            "features": FEATURES_NAME,
+            "weights": "weight",
+            "bias": "bias",
+            "layout": "in_out",
+            "target": GAIN,
+        }
     meta = ModelMeta(
         classes=list(classes),
         beams=beams,
@@ -130,21 +167,19 @@ def write_sector_model(
         scaler=scaler_dict(beams),
         velocities={c: [float(v) for v in DEFAULT_VELOCITIES[c]] for c in classes},
         onnx_sha256="",
-        training={
-            "hand_weighted": True,
-            "generator": "harness/sector_model.py",
-            "gain_per_m": GAIN,
-            "sector_half_width_deg": round(math.degrees(OBSTACLE_HALF_WIDTH), 6),
-        },
+        training=training,
     )
-    return write_artifact(out_dir, onnx_bytes(classes, beams), meta)
+    return write_artifact(out_dir, onnx_bytes(classes, beams, features), meta)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
     parser.add_argument("out_dir", nargs="?", type=Path, default=FIXTURE)
+    parser.add_argument(
+        "--features", action="store_true", help="the adaptable variant (a features output)"
+    )
     args = parser.parse_args(argv)
-    write_sector_model(args.out_dir)
+    write_sector_model(args.out_dir, features=args.features)
     print(args.out_dir)
     return 0
 

@@ -36,7 +36,7 @@ from rcl_interfaces.msg import (
 )
 from rclpy.duration import Duration
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
@@ -149,7 +149,8 @@ class InferenceNode(Node):
             f"in {s.base_frame}, laser mounting from "
             f"{'TF, else ' if lookup is not None else ''}parameters ({s.mounting.describe()})"
             f"{' (no TF: tf2_ros cannot be imported)' if s.use_tf and lookup is None else ''}; "
-            f"watchdog {s.scan_timeout:g} s; {'enabled' if self.enabled else 'disengaged'}"
+            f"watchdog {s.scan_timeout:g} s; executor {s.executor}; "
+            f"{'enabled' if self.enabled else 'disengaged'}"
         )
 
     # -- parameters ------------------------------------------------------------------------
@@ -370,6 +371,7 @@ class InferenceNode(Node):
             "stop_zone_events": str(stats.stop_zone),
             "low_confidence_events": str(stats.low_confidence),
             "front_blind_events": str(stats.front_blind),
+            "clearance_events": str(stats.clearance),
             "watchdog_events": str(self.watchdog_events),
             "scan_errors": str(self.scan_errors),
             "model_kind": self.policy.meta.kind,
@@ -433,10 +435,30 @@ def _interrupt(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
 
-def _spin(node: Node) -> None:
-    """``rclpy.spin(node)``, waking at least every :data:`SPIN_WAKE_SECONDS`."""
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
+def make_executor(kind: str) -> Executor:
+    """The executor the ``executor`` parameter names (``single`` or ``events``).
+
+    ``events`` is rclpy's C++ ``rclpy.experimental.EventsExecutor`` (Jazzy's rclpy 7.1.4 on,
+    Kilted); an rclpy without it (Humble's) is an AisraError, as any bad start-up.
+    """
+    if kind != "events":
+        return SingleThreadedExecutor()
+    try:
+        from rclpy.experimental import EventsExecutor
+    except ImportError:
+        raise AisraError(
+            "parameter executor 'events' needs rclpy.experimental.EventsExecutor "
+            "(rclpy 7.1.4 on: ROS 2 Jazzy, Kilted); this rclpy has none: use executor 'single'"
+        ) from None
+    return EventsExecutor()
+
+
+def _spin(executor: Executor) -> None:
+    """``executor.spin()``, waking at least every :data:`SPIN_WAKE_SECONDS`.
+
+    Both executors return from ``spin_once`` after the timeout with nothing to do, so Python
+    runs our signal handlers (which raise KeyboardInterrupt here) within that time.
+    """
     while rclpy.ok():
         executor.spin_once(timeout_sec=SPIN_WAKE_SECONDS)
 
@@ -453,26 +475,34 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     signal.signal(signal.SIGINT, _interrupt)
     signal.signal(signal.SIGTERM, _interrupt)
+    node: InferenceNode | None = None
     try:
         node = create_node()
+        executor = make_executor(node.settings.executor)
     except AisraError as e:
         rclpy.logging.get_logger(NODE_NAME).fatal(f"cannot start: {e}")
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown()
         return 2
+    executor.add_node(node)
     # Keep every object made so far (modules, the model, the node) out of the garbage
     # collector's later passes: they live as long as the process, and scanning them is what
     # makes the collector's occasional pauses long.
     gc.collect()
     gc.freeze()
     try:
-        _spin(node)
+        _spin(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         node.get_logger().info("stopping: publishing a zero velocity")
     finally:
+        # Publishing needs no executor: the zero goes out from here whichever one spun.
         if rclpy.ok() and node.enabled:
             node.publish_stop()
             node.cmd_pub.wait_for_all_acked(Duration(seconds=0.5))
+        executor.remove_node(node)
         node.destroy_node()
+        executor.shutdown()
         rclpy.try_shutdown()
     return 0
 

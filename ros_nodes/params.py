@@ -15,6 +15,12 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, fields
 from typing import Any
 
+from aisra.clearance import (
+    DEFAULT_CLEARANCE_DISTANCE,
+    DEFAULT_CLEARANCE_HALF_WIDTH,
+    DEFAULT_CLEARANCE_MEMORY,
+    DEFAULT_CLEARANCE_TURN,
+)
 from aisra.control import DEFAULT_STOP_DISTANCE, DEFAULT_STOP_HALF_ANGLE, ControlConfig
 from aisra.errors import AisraError
 from aisra.front_blind import (
@@ -164,6 +170,32 @@ TABLE: tuple[ParamSpec, ...] = (
         limits=(1, INT64_MAX),
     ),
     ParamSpec(
+        "clearance_distance",
+        DEFAULT_CLEARANCE_DISTANCE,
+        "m of travel swept along the command: forward motion stops when the footprint would "
+        "meet a valid return, current or remembered (0: off)",
+        limits=(0.0, 1.0),
+    ),
+    ParamSpec(
+        "clearance_half_width",
+        DEFAULT_CLEARANCE_HALF_WIDTH,
+        "m; the swept footprint's radius (the robot's plus a margin)",
+        limits=(0.0, 0.5),
+    ),
+    ParamSpec(
+        "clearance_memory",
+        DEFAULT_CLEARANCE_MEMORY,
+        "s a valid return is remembered for the clearance sweep, moved by the commands sent",
+        limits=(0.0, 2.0),
+    ),
+    ParamSpec(
+        "clearance_turn",
+        DEFAULT_CLEARANCE_TURN,
+        "rad/s; a blocked command that does not turn turns in place away from what blocks it "
+        "(0: it stands)",
+        limits=(0.0, 10.0),
+    ),
+    ParamSpec(
         "start_enabled", True, "drive from start-up (else wait for ~/enable)", read_only=True
     ),
     ParamSpec(
@@ -172,6 +204,13 @@ TABLE: tuple[ParamSpec, ...] = (
         "s between /diagnostics messages",
         read_only=True,
         limits=(0.0, math.inf),
+    ),
+    ParamSpec(
+        "executor",
+        "single",
+        "rclpy executor: 'single' (SingleThreadedExecutor) or 'events' "
+        "(rclpy.experimental.EventsExecutor: Jazzy's rclpy >= 7.1.4, Kilted)",
+        read_only=True,
     ),
     ParamSpec(
         "base_frame",
@@ -281,6 +320,8 @@ DEFAULTS: dict[str, ParamValue] = {p.name: p.default for p in TABLE}
 DESCRIPTIONS: dict[str, str] = {p.name: p.description for p in TABLE}
 
 VELOCITY_PREFIX = "velocities."
+# The values of the executor parameter: rclpy's SingleThreadedExecutor, its EventsExecutor.
+EXECUTORS = ("single", "events")
 
 
 def velocity_description(class_name: str) -> str:
@@ -326,6 +367,7 @@ class NodeSettings:
     scan_timeout: float
     start_enabled: bool
     diagnostics_period: float
+    executor: str  # one of EXECUTORS
     base_frame: str
     use_tf: bool
     control: ControlConfig
@@ -372,6 +414,10 @@ def read_settings(
     for name, high in (("blind_horizon", 10.0), ("blind_speed_scale", 1.0)):  # ride_through
         if not (math.isfinite(v[name]) and 0.0 <= v[name] <= high):
             raise AisraError(f"parameter {name} must be between 0 and {high:g}")
+    if v["executor"] not in EXECUTORS:
+        raise AisraError(
+            f"parameter executor must be one of {', '.join(EXECUTORS)}, not {v['executor']!r}"
+        )
     if v["intra_op_threads"] < 0:
         raise AisraError("parameter intra_op_threads must be ≥ 0")
     try:

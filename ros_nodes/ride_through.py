@@ -8,11 +8,14 @@ and publishes its command times ``blind_speed_scale``, for at most ``blind_horiz
 first real scan ends it. Then it publishes a zero velocity, and the watchdog stops the robot as
 it always has. ``~/prediction`` messages of predicted steps carry ``predicted: true``;
 ``/diagnostics`` counts ``dropouts``, ``blind_steps`` and ``blind_time_s``.
+
+Every time here is the node's clock (:meth:`NodeRideThrough.now`), the clock the tick timer and
+the watchdog run on: ROS time, which follows ``/clock`` under ``use_sim_time``, so the blind
+horizon is measured in the same time as the scans (simulated seconds in a simulator).
 """
 
 from __future__ import annotations
 
-import time
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -82,17 +85,21 @@ class NodeRideThrough:
             return
         pre = preprocess_scan(ranges, geometry, beams=self.model.beams, invalid_value="range_max")
         r = np.minimum(pre.ranges, np.float32(self.model.range_max))
-        self.core.on_real(r, decision.linear, decision.angular, time.monotonic())
+        self.core.on_real(r, decision.linear, decision.angular, self.now())
+
+    def now(self) -> float:
+        """The node's clock in seconds (ROS time: ``/clock`` under ``use_sim_time``)."""
+        return float(self.node.get_clock().now().nanoseconds) * 1e-9
 
     def holds_watchdog(self) -> bool:
-        return self.core.holds_watchdog(time.monotonic())
+        return self.core.holds_watchdog(self.now())
 
     def _tick(self) -> None:
         node = self.node
         if not node.enabled:
             self.core.reset()
             return
-        action = self.core.tick(time.monotonic())
+        action = self.core.tick(self.now())
         if action is None:
             return
         if action == STOP:
@@ -115,7 +122,7 @@ class NodeRideThrough:
             node.prediction_pub.publish(msg)
 
     def diagnostics(self) -> dict[str, str]:
-        now = time.monotonic()
+        now = self.now()
         return {
             "forward_model": self.model.kind,
             "blind": str(self.core.blind).lower(),

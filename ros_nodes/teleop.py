@@ -26,7 +26,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from aisra.control import UNUSABLE_SCAN, Decision
 from aisra.errors import AisraError
-from aisra.readout import AdaptivePolicy, class_of_command
+from aisra.readout import AdaptivePolicy, class_of_command, not_adaptable
 from ros_nodes.adapt_params import learnable_classes
 from ros_nodes.params import NodeSettings
 
@@ -41,6 +41,8 @@ class Teleop:
         self.node = node
         s = node.settings
         self.policy = node.policy if isinstance(node.policy, AdaptivePolicy) else None
+        # Why the model cannot adapt (shown in /diagnostics and by ~/adapt), "" when it can.
+        self.unavailable = "" if self.policy else not_adaptable(node.policy.meta) or "?"
         self.adapting = bool(s.adapt) and self.policy is not None
         self.learnable = learnable_classes(s.adapt_classes)
         self._cmd: tuple[float, float] | None = None
@@ -137,7 +139,7 @@ class Teleop:
 
     def _on_adapt(self, req: SetBool.Request, res: SetBool.Response) -> SetBool.Response:
         if self.policy is None:
-            res.success, res.message = False, f"a {self.node.policy.meta.kind!r} model cannot adapt"
+            res.success, res.message = False, f"cannot adapt: {self.unavailable}"
             return res
         self.adapting = bool(req.data)
         res.success, res.message = True, "adapting" if self.adapting else "not adapting"
@@ -178,6 +180,8 @@ class Teleop:
             "adapt": str(self.adapting).lower(),
             "adaptable": str(p is not None).lower(),
         }
+        if self.unavailable:
+            out["adapt_unavailable"] = self.unavailable
         if p is not None:
             out |= {
                 "adapt_updates": str(p.rls.updates),

@@ -4,6 +4,7 @@
     python3 scripts/robot_env.py venv --distro jazzy --python 3.10   # prints the venv's python
     python3 scripts/robot_env.py requirements --distro kilted        # what goes into it
     python3 scripts/robot_env.py test --distro kilted --python 3.12  # the robot's tests in it
+    AISRA_NODE_EXECUTOR=events python3 scripts/robot_env.py test --distro kilted --python 3.12
     python3 scripts/robot_env.py wheels                              # aarch64 wheels for all
 
 ``venv`` makes ``ROOT/<distro>-py<X.Y>/`` (ROOT: ``$AISRA_ROBOT_ROOT`` or ``.venv-robot/`` in the
@@ -19,7 +20,8 @@ requirements makes a second run reuse the venv; ``--force`` rebuilds it.
 ``test`` makes (or reuses) the venv and runs :data:`ROBOT_TESTS` in it with pytest: the colcon
 build, install tree and DDS run of ``tests/robot/test_robot_install.py``, and the node's own tests
 that need nothing but the robot's libraries (safety layer, policy, parameters, messages). Extra
-arguments go to pytest.
+arguments go to pytest. ``AISRA_NODE_EXECUTOR`` (``single`` or ``events``) passes through: the
+harness starts every node with it as the ``executor`` parameter.
 
 ``wheels`` resolves every pip dependency of the robot for aarch64 (``pip download --platform
 manylinux_2_XX_aarch64 --only-binary=:all: --python-version 3.10|3.12``): Ubuntu 22.04's glibc
@@ -76,6 +78,7 @@ ROBOT_TESTS = [
     "tests/ros_nodes/test_node_stats.py",
     "tests/ros_nodes/test_node_prediction.py",
     "tests/ros_nodes/test_node_packaging.py",
+    "tests/ros_nodes/test_node_executor.py",
 ]
 # (label, Python version, highest glibc): the targets of `wheels`.
 AARCH64_TARGETS = [

@@ -21,6 +21,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from aisra.artifact import read_meta
+from aisra.atomic import atomic_path
 from aisra.control import ControlConfig, Controller
 from aisra.readout import AdaptivePolicy
 from aisra.scan import ScanGeometry
@@ -28,22 +30,37 @@ from sim.driver import Command, ScriptedDriver
 from sim.engine import Driver, SimConfig, Simulator
 from sim.world import World
 
+RULES = ("disagree", "outcome")
+
 
 @dataclass(frozen=True)
 class TakeoverRule:
-    """When the teacher takes over and when it hands back.
+    """When the teacher takes over and when it hands back (``kind``).
 
-    Takes over when the model's class differs from the teacher's for ``disagree_scans`` scans in
-    a row (wrong), or at once when the model drives forward with a return nearer than
-    ``danger_distance`` m ahead (unsafe; the teacher's own class then decides). Hands back once it
-    has driven ``min_hold_scans`` scans and the model's class has agreed with its own for
+    ``disagree`` (the first rule): takes over when the model's class differs from the teacher's
+    for ``disagree_scans`` scans in a row (wrong), or at once when the model drives forward with a
+    return nearer than ``danger_distance`` m ahead and disagrees (unsafe); hands back once it has
+    driven ``min_hold_scans`` scans and the model's class has agreed with its own for
     ``resolve_scans`` scans in a row (the model keeps predicting while the teacher drives).
+
+    ``outcome`` (what a person watching the robot reacts to, not the teacher's class): takes
+    over when the model drives forward with a return nearer than ``danger_distance`` m ahead
+    (about to hit something), or when it has not driven forward for ``stall_scans`` scans in a
+    row (stuck, spinning on the spot, stopped by the safety layer); hands back once it has driven
+    ``min_hold_scans`` scans and its own command has been forward for ``resolve_scans`` scans in
+    a row (the way is open again).
     """
 
+    kind: str = "disagree"
     disagree_scans: int = 3
     danger_distance: float = 0.30
     min_hold_scans: int = 5
     resolve_scans: int = 5
+    stall_scans: int = 20
+
+    def __post_init__(self) -> None:
+        if self.kind not in RULES:
+            raise ValueError(f"rule must be one of {', '.join(RULES)}, got {self.kind!r}")
 
 
 class GatedAdaptDriver:
@@ -79,13 +96,13 @@ class GatedAdaptDriver:
         self.takeovers: list[float] = []  # simulated seconds of each takeover
         self.teacher_scans = 0
         self._teacher = False
-        self._disagree = self._hold = self._agree = 0
+        self._disagree = self._hold = self._agree = self._stall = 0
 
     def reset(self) -> None:
         self.controller.reset()
         self.teacher.reset()
         self._teacher = False
-        self._disagree = self._hold = self._agree = 0
+        self._disagree = self._hold = self._agree = self._stall = 0
 
     def decide(self, ranges: npt.NDArray[np.float32], geometry: ScanGeometry) -> Command:
         t = self.scans * self.period
@@ -97,17 +114,24 @@ class GatedAdaptDriver:
         taught = self.teacher.decide(ranges, geometry)
         agree = d.class_name == taught.name
         r = self.rule
+        outcome = r.kind == "outcome"
         if not self._teacher:
             self._disagree = 0 if agree else self._disagree + 1
-            unsafe = d.linear > 0.0 and d.nearest_front < r.danger_distance and not agree
-            if unsafe or self._disagree >= r.disagree_scans:
-                self._teacher, self._hold, self._agree = True, 0, 0
+            self._stall = self._stall + 1 if d.linear <= 0.0 else 0
+            near = d.linear > 0.0 and d.nearest_front < r.danger_distance
+            if outcome:
+                take = near or self._stall >= r.stall_scans
+            else:
+                take = (near and not agree) or self._disagree >= r.disagree_scans
+            if take:
+                self._teacher, self._hold, self._agree, self._stall = True, 0, 0, 0
                 self.takeovers.append(t)
         if not self._teacher:
             return Command(d.class_name or d.reason, d.linear, d.angular)
         self.teacher_scans += 1
         self._hold += 1
-        self._agree = self._agree + 1 if agree else 0
+        resolved = taught.linear > 0.0 if outcome else agree
+        self._agree = self._agree + 1 if resolved else 0
         cls = self.index.get(taught.name)
         if self.adapt and cls is not None and self.policy.features is not None:
             self.policy.learn(cls)  # after the command is decided, as in the node
@@ -198,11 +222,16 @@ def run_adapt(
             rows.append(row)
         before = plain_score(model_dir, original, original_minutes, seed, cfg)
     baseline = rows[0]["takeovers_per_minute"]
-    for row in rows[1:]:
+    first_baseline = first_third(baseline)
+    for row in rows:
         pm = row["takeovers_per_minute"]
-        first = float(np.mean(baseline[: max(1, len(baseline) // 3)]))
-        at10 = float(np.mean(pm[9:12])) if len(pm) >= 12 else float(np.mean(pm[-3:]))
-        row["rate_vs_no_adaptation_after_10_min"] = None if first == 0 else at10 / first
+        row["first_third_per_minute"] = first_third(pm)
+        row["minutes_10_12_per_minute"] = minutes_10_12(pm)
+    for row in rows[1:]:
+        at10 = row["minutes_10_12_per_minute"]
+        row["rate_vs_no_adaptation_after_10_min"] = (
+            None if first_baseline == 0 else at10 / first_baseline
+        )
     return {
         "model": str(model_dir),
         "world": world.name,
@@ -217,9 +246,20 @@ def run_adapt(
         "rule": asdict(rule or TakeoverRule()),
         "goal": "takeovers per minute at minutes 10-12 at most half the unadapted rate over the "
         "first third; original-world autonomy within 5 points of the unadapted model's",
+        "kind": read_meta(model_dir).kind,
         "original_world_score_unadapted": before,
         "conditions": rows,
     }
+
+
+def first_third(per_minute: Sequence[int]) -> float:
+    """Mean takeovers per minute over the first third of the deployment."""
+    return float(np.mean(per_minute[: max(1, len(per_minute) // 3)]))
+
+
+def minutes_10_12(per_minute: Sequence[int]) -> float:
+    """Mean takeovers per minute over minutes 10–12 (the last three when shorter)."""
+    return float(np.mean(per_minute[9:12] if len(per_minute) >= 12 else per_minute[-3:]))
 
 
 def plot_takeovers(result: dict[str, Any], path: Path) -> None:
@@ -238,8 +278,73 @@ def plot_takeovers(result: dict[str, Any], path: Path) -> None:
     ax.grid(alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=120)
     plt.close(fig)
 
 
-__all__ = ["GatedAdaptDriver", "TakeoverRule", "plot_takeovers", "run_adapt"]
+def shift_name(result: dict[str, Any]) -> str:
+    """The deployment a result is of: its world, teacher and laser turn."""
+    parts = [f"{result['world']}", f"{result['teacher']} teacher"]
+    yaw = float(result.get("laser_yaw_unknown_to_the_model") or 0.0)
+    if yaw:
+        parts.append(f"laser turned {yaw:g} rad")
+    return ", ".join(parts)
+
+
+def plot_takeovers_mean(
+    results: Sequence[dict[str, Any]],
+    path: Path,
+    conditions: Sequence[str] = ("no adaptation", "adapt λ=1", "adapt λ=0.99"),
+) -> None:
+    """One panel per shift (:func:`shift_name`), one line per model kind and condition: the mean
+    over the results (seeds) of the takeovers per minute."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels: dict[str, dict[tuple[str, str], list[list[int]]]] = {}
+    for r in results:
+        lines = panels.setdefault(shift_name(r), {})
+        for row in r["conditions"]:
+            if row["condition"] in conditions:
+                key = (str(r.get("kind", Path(r["model"]).name)), row["condition"])
+                lines.setdefault(key, []).append(row["takeovers_per_minute"])
+    fig, axes = plt.subplots(
+        1, len(panels), figsize=(4 * len(panels), 3.6), sharey=True, squeeze=False
+    )
+    styles = ["-", "--", ":", "-."]
+    for ax, (title, lines) in zip(axes[0], sorted(panels.items()), strict=True):
+        kinds = sorted({k for k, _ in lines})
+        for (kind, cond), runs in sorted(lines.items()):
+            n = min(len(pm) for pm in runs)
+            mean = np.mean([pm[:n] for pm in runs], axis=0)
+            ax.plot(
+                np.arange(1, n + 1),
+                mean,
+                styles[kinds.index(kind) % len(styles)],
+                color=f"C{list(conditions).index(cond)}",
+                lw=1.3,
+                label=f"{kind.upper()} {cond} ({len(runs)} seeds)",
+            )
+        ax.set_title(title, fontsize=10)
+        ax.set_xlabel("simulated minute")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    axes[0][0].set_ylabel("takeovers per minute (mean over seeds)")
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=72)
+    plt.close(fig)
+
+
+__all__ = [
+    "RULES",
+    "GatedAdaptDriver",
+    "TakeoverRule",
+    "plot_takeovers",
+    "plot_takeovers_mean",
+    "run_adapt",
+    "shift_name",
+]

@@ -13,13 +13,15 @@ from aisra.errors import AisraError
 
 
 def add_adapt_command(sub: Any) -> argparse.ArgumentParser:
+    from sim.adapt import RULES
+
     a = add_command(
         sub,
         "adapt",
         cmd_adapt,
         help="deploy a model where the teacher takes over, with and without on-line learning",
     )
-    a.add_argument("--model", required=True, help="an ESN model directory")
+    a.add_argument("--model", required=True, help="an ESN or MLP model directory")
     a.add_argument("--world", default="house", help="the deployment world")
     a.add_argument("--original-world", default="room", help="a world the model was trained in")
     a.add_argument("--minutes", type=positive_float, default=30.0)
@@ -31,6 +33,14 @@ def add_adapt_command(sub: Any) -> argparse.ArgumentParser:
     a.add_argument("--max-drift", type=positive_float, default=math.inf)
     a.add_argument("--teacher", choices=("scripted", "explorer"), default="scripted")
     a.add_argument(
+        "--rule",
+        choices=RULES,
+        default="disagree",
+        help="when the teacher takes over: disagree (its class differs for 3 scans, or forward "
+        "near an obstacle and differs), outcome (forward within 0.3 m of an obstacle, or no "
+        "forward motion for 20 scans; see sim/adapt.py TakeoverRule)",
+    )
+    a.add_argument(
         "--laser-yaw",
         type=float,
         default=0.0,
@@ -38,12 +48,48 @@ def add_adapt_command(sub: Any) -> argparse.ArgumentParser:
     )
     a.add_argument("--seed", type=int, default=1)
     a.add_argument("-o", "--out", default="adapt_out", help="directory for adapt.json + PNG")
+    add_adapt_plot_command(sub)
     return a
+
+
+def add_adapt_plot_command(sub: Any) -> argparse.ArgumentParser:
+    a = add_command(
+        sub,
+        "adapt-plot",
+        cmd_adapt_plot,
+        help="several adapt.json (seeds, shifts, models) → one PNG of the mean takeovers/minute",
+        quiet=False,
+    )
+    a.add_argument("results", nargs="+", type=Path, metavar="ADAPT_JSON")
+    a.add_argument("-o", "--output", type=Path, required=True, metavar="PNG")
+    return a
+
+
+def read_adapt_result(path: Path) -> dict[str, Any]:
+    """An ``adapt.json``; one-line errors naming the file."""
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as e:
+        raise AisraError(f"cannot read: {e}", path) from None
+    except json.JSONDecodeError as e:
+        raise AisraError(f"not valid JSON ({e.msg} at line {e.lineno})", path) from None
+    if not isinstance(data, dict) or not isinstance(data.get("conditions"), list):
+        raise AisraError("not an adapt.json of aisra-sim adapt (no conditions)", path)
+    return data
+
+
+def cmd_adapt_plot(args: argparse.Namespace) -> int:
+    from sim.adapt import plot_takeovers_mean
+
+    results = [read_adapt_result(p) for p in args.results]
+    plot_takeovers_mean(results, args.output)
+    print(json.dumps({"wrote": str(args.output), "results": len(results)}))
+    return 0
 
 
 def cmd_adapt(args: argparse.Namespace) -> int:
     from aisra.atomic import write_json
-    from sim.adapt import plot_takeovers, run_adapt
+    from sim.adapt import TakeoverRule, plot_takeovers, run_adapt
     from sim.engine import SimConfig
     from sim.world import get_world
 
@@ -69,13 +115,15 @@ def cmd_adapt(args: argparse.Namespace) -> int:
         config=cfg,
         out_dir=out / "models",
         yaw_error=args.laser_yaw,
+        rule=TakeoverRule(kind=args.rule),
     )
     write_json(out / "adapt.json", result)
     plot_takeovers(result, out / "takeovers.png")
     for row in result["conditions"]:
         print(
             f"{row['condition']:>16}: {row['takeovers']:4d} takeovers, per minute "
-            f"{row['takeovers_per_minute']}"
+            f"{row['takeovers_per_minute']}; first third {row['first_third_per_minute']:.2f}/min, "
+            f"minutes 10-12 {row['minutes_10_12_per_minute']:.2f}/min"
         )
     print(json.dumps({"wrote": [str(out / "adapt.json"), str(out / "takeovers.png")]}))
     return 0

@@ -68,6 +68,7 @@ class Event:
     x: float
     y: float
     kind: str
+    dark: bool = False  # a collision with a dark surface of the laser profile (sim.dropout)
 
 
 @dataclass
@@ -96,6 +97,11 @@ class Episode:
         return sum(e.kind in INTERVENTIONS for e in self.events)
 
     @property
+    def dark_collisions(self) -> int:
+        """Collisions with a dark surface (one the laser profile makes return nothing)."""
+        return sum(e.kind == COLLISION and e.dark for e in self.events)
+
+    @property
     def walker_hits(self) -> int:
         return sum(e.kind == WALKER_HIT for e in self.events)
 
@@ -110,6 +116,7 @@ class Episode:
             "seed": self.seed,
             "elapsed_s": round(elapsed, 3),
             "collisions": self.collisions,
+            "dark_collisions": self.dark_collisions,
             "stuck": self.interventions - self.collisions,
             "interventions": self.interventions,
             "walker_hits": self.walker_hits,
@@ -203,8 +210,10 @@ class Simulator:
                 observer.on_step(step, t, self.pose, linear, angular)
             new = integrate(self.pose, linear, angular, dt)
             kind = ""
+            dark = False
             if self.world.collides(new.x, new.y, cfg.robot.radius):
                 kind = COLLISION
+                dark = self.laser.dark_within(new.x, new.y, cfg.robot.radius)
             elif self.walkers is not None and len(
                 met := self.walkers.overlapping(new.x, new.y, cfg.robot.radius, t + dt)
             ):
@@ -217,7 +226,7 @@ class Simulator:
                 elif step - checkpoint[2] >= stuck_steps:
                     kind = STUCK
             if kind:
-                events.append(Event(t + dt, new.x, new.y, kind))
+                events.append(Event(t + dt, new.x, new.y, kind, dark))
                 self.put_down(t + dt)
                 driver.reset()
                 linear = angular = 0.0

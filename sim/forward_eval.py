@@ -3,7 +3,10 @@
 ``python -m sim.forward_eval -o OUT [--world W]… [--bag BAG]…`` drives the scripted demonstrator
 (:func:`simulate`), fits :class:`training.forward_model.ESNForward` on the training time blocks,
 and writes ``forward_eval.json`` (per predictor and horizon: median, p90 and mean per-beam error,
-stop-zone flip share, on held-out time blocks), ``forward_error_vs_horizon.png`` and, unless
+stop-zone flip share, on held-out time blocks; the predictors are copy, rigid and
+:func:`learned_models`), ``forward_error_vs_horizon.png``, ``motion_check.json``
+(:func:`training.forward_model.rotation_agreement` per data set: does the motion source turn as
+the laser does?) and, unless
 ``--no-export``, the exported model directory ``forward_model/`` (kind ``forward_esn``).
 """
 
@@ -21,12 +24,15 @@ import numpy as np
 from aisra.atomic import write_json
 from training.forward_model import (
     ESNForward,
+    LearnedForward,
+    MLPForward,
     ScanSequence,
     block_split,
     evaluate,
     export,
     from_bag,
     plot_errors,
+    rotation_agreement,
 )
 
 
@@ -66,6 +72,27 @@ def simulate(world: str = "house", seconds: float = 600.0, seed: int = 0) -> Sca
     )
 
 
+def learned_models(
+    train: list[ScanSequence], units: int, ridge: float, seed: int
+) -> dict[str, LearnedForward]:
+    """The learned predictors compared, fitted on ``train``: the reservoir with a ridge readout
+    and with an on-line RLS readout, and the small network, each on the copy and the rigid base
+    (a correction to the geometry, targets clipped to ±0.1 m)."""
+    out: dict[str, LearnedForward] = {}
+    for suffix, base, clip in (("", "copy", 0.3), ("+rigid", "rigid", 0.1)):
+        for name, readout in (("esn", "ridge"), ("esn-rls", "rls")):
+            out[name + suffix] = ESNForward(
+                units=units,
+                ridge=ridge,
+                readout=readout,
+                base_kind=base,
+                target_clip=clip,
+                seed=seed,
+            ).fit(train)
+        out["mlp" + suffix] = MLPForward(base_kind=base, target_clip=clip, seed=seed).fit(train)
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m sim.forward_eval", description=__doc__)
     p.add_argument("-o", "--out", type=Path, required=True, help="output directory")
@@ -75,32 +102,31 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--motion", default="odom", choices=("odom", "cmd_vel"))
     p.add_argument("--units", type=int, default=300)
     p.add_argument("--ridge", type=float, default=3000.0)
+    p.add_argument("--seed", type=int, default=0, help="the learned models' seed (reservoir, net)")
     p.add_argument("--no-export", action="store_true")
     a = p.parse_args(argv)
     results: dict[str, Any] = {}
     sim = [simulate(w, a.seconds, seed=i) for i, w in enumerate(a.world or ["house"])]
     parts = [block_split(s) for s in sim]
-    train = [tr for tr, _ in parts]
-    model = ESNForward(units=a.units, ridge=a.ridge).fit(train)
-    hybrid = ESNForward(units=a.units, ridge=a.ridge, base_kind="rigid", target_clip=0.1).fit(train)
-    models = {"esn": model, "esn+rigid": hybrid}
+    models = learned_models([tr for tr, _ in parts], a.units, a.ridge, seed=a.seed)
     results["simulated (held-out blocks)"] = evaluate([te for _, te in parts], models)
+    checks = {s.name: rotation_agreement(s) for s in sim}
     for bag in a.bag:
         seq = from_bag(bag, a.motion)
         tr, te = block_split(seq, block_seconds=10.0)
-        bag_models = {
-            "esn": ESNForward(units=a.units, ridge=a.ridge, seed=1).fit([tr]),
-            "esn+rigid": ESNForward(
-                units=a.units, ridge=a.ridge, seed=1, base_kind="rigid", target_clip=0.1
-            ).fit([tr]),
-        }
+        bag_models = learned_models([tr], a.units, a.ridge, seed=a.seed + 1)
         results[f"{bag.name} (held-out blocks)"] = evaluate([te], bag_models)
+        checks[bag.name] = rotation_agreement(seq)
     a.out.mkdir(parents=True, exist_ok=True)
     write_json(a.out / "forward_eval.json", results)
+    write_json(a.out / "motion_check.json", checks)
+    print(f"commanded against scan-matched rotation: {json.dumps(checks)}")
     plot_errors(results, a.out / "forward_error_vs_horizon.png")
     if not a.no_export:
+        esn = models["esn"]
+        assert isinstance(esn, ESNForward)
         meta = export(
-            model,
+            esn,
             a.out / "forward_model",
             parts[0][1],
             metrics=results["simulated (held-out blocks)"],

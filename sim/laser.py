@@ -105,6 +105,69 @@ class Laser:
         # with a one-cell border that is not dark, as World._padded, for unchecked lookups
         return np.pad(dark_grid(self.world.occupied, self.world.resolution, m), 1)
 
+    def dark_within(self, x: float, y: float, radius: float) -> bool:
+        """Whether a dark cell of the profile's dark surfaces lies within ``radius`` of
+        ``(x, y)`` (what a collision there touched; False without dark surfaces)."""
+        m = self.config.dropout_model
+        if m is None or m.dark_share <= 0:
+            return False
+        w = self.world
+        res = w.resolution
+        ny, nx = w.shape
+        k = math.ceil(radius / res) + 1
+        cx, cy = w.cells(np.asarray([x]), np.asarray([y]))
+        ix = np.arange(int(cx[0]) - k, int(cx[0]) + k + 1)
+        iy = np.arange(int(cy[0]) - k, int(cy[0]) + k + 1)
+        gx, gy = np.meshgrid(ix, iy)
+        # the nearest point of each cell to (x, y)
+        px = np.clip(x, w.origin[0] + gx * res, w.origin[0] + (gx + 1) * res)
+        py = np.clip(y, w.origin[1] + gy * res, w.origin[1] + (gy + 1) * res)
+        near = np.hypot(px - x, py - y) <= radius + 1e-9
+        dark = self._dark[np.clip(gy + 1, 0, ny + 1), np.clip(gx + 1, 0, nx + 1)]
+        return bool((near & dark).any())
+
+    @cached_property
+    def _normals(self) -> tuple[FloatArray, FloatArray, int, int]:
+        """Outward surface normals per cell, flattened ``(nx, ny, margin, stride)`` with a margin
+        as ``_lookup``'s (any point within the laser's reach indexes it unclipped): minus the
+        gradient of the occupancy smoothed with a Gaussian of σ one cell, unit length, zero far
+        from any obstacle. Looked up at the free cell just before a hit, they are the faces'
+        normals for walls along the grid and follow a diagonal or round obstacle's outline
+        rather than its cells' staircase."""
+        from scipy.ndimage import gaussian_filter
+
+        _, m, stride = self._lookup
+        occ = np.pad(self.world.occupied.astype(np.float64), m, mode="edge")
+        smooth = gaussian_filter(occ, sigma=1.0, mode="nearest")
+        gy, gx = np.gradient(smooth)
+        norm = np.hypot(gx, gy)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            nx = np.where(norm > 1e-6, -gx / norm, 0.0)
+            ny = np.where(norm > 1e-6, -gy / norm, 0.0)
+        return np.ascontiguousarray(nx).ravel(), np.ascontiguousarray(ny).ravel(), m, stride
+
+    def _glancing(self, x: float, y: float, yaw: float, true: FloatArray) -> npt.NDArray[np.intp]:
+        """The beams whose hit is at an incidence angle (to the surface normal) beyond the
+        profile's ``glancing_deg`` (about 30 µs a scan: one flat lookup per hit)."""
+        m = self.config.dropout_model
+        assert m is not None
+        hit = np.flatnonzero(true < np.inf)
+        if not hit.size:
+            return hit
+        gx, gy, margin, stride = self._normals
+        w = self.world
+        theta = self.angles[hit] + yaw
+        dx, dy = np.cos(theta), np.sin(theta)
+        t = true[hit] - 1e-6  # just before the surface: the free cell
+        res = w.resolution
+        ix = np.floor((x - w.origin[0] + dx * t) / res).astype(np.intp)
+        iy = np.floor((y - w.origin[1] + dy * t) / res).astype(np.intp)
+        k = (iy + margin) * stride + (ix + margin)
+        nx, ny = gx[k], gy[k]
+        cos_inc = np.abs(dx * nx + dy * ny)
+        known = (nx != 0) | (ny != 0)  # not a walker's disc in open space
+        return hit[known & (cos_inc < math.cos(math.radians(m.glancing_deg)))]
+
     @cached_property
     def _cos_sin(self) -> tuple[FloatArray, FloatArray]:
         return np.cos(self.angles), np.sin(self.angles)
@@ -273,6 +336,11 @@ class Laser:
                 ny, nx = self.world.shape
                 dark = self._dark[np.clip(iy + 1, 0, ny + 1), np.clip(ix + 1, 0, nx + 1)]
                 valid[far[dark]] = False
+        if m.glancing_share > 0 and m.glancing_deg < 90.0:
+            glance = self._glancing(x, y, yaw, true)
+            if m.glancing_share < 1.0:
+                glance = glance[rng.random(glance.size) < m.glancing_share]
+            valid[glance] = False
         out = np.where(valid, noisy, 0.0)
         if m.spurious_share > 0:
             k = int(rng.binomial(out.size, m.spurious_share))

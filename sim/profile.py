@@ -601,6 +601,7 @@ def model_to_dict(m: DropoutModel) -> dict[str, Any]:
             "min_m": m.spurious_min_m,
             "max_m": m.spurious_max_m,
         },
+        "glancing": {"angle_deg": m.glancing_deg, "share": m.glancing_share},
         "noise_std_m": m.noise_std,
     }
 

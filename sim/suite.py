@@ -74,6 +74,9 @@ class DriverSpec:
     kind: str  # one of DRIVER_KINDS
     model: str | None = None  # the model directory, for kind "model"
     front_blind: str = "free"  # kind "model": ControlConfig.front_blind (aisra.front_blind)
+    # kind "model": ControlConfig.clearance_distance (m; 0: off), clearance_memory (s) and
+    # clearance_turn (rad/s)
+    clearance: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 def default_suite() -> Suite:
@@ -200,14 +203,47 @@ def build_worlds(
     return out
 
 
+def parse_clearance(spec: str) -> tuple[float, float, float]:
+    """``off`` → (0, 0, 0); ``D``, ``D@M`` or ``D@M@T`` → (clearance_distance D m,
+    clearance_memory M s, clearance_turn T rad/s; M and T left out: ControlConfig's defaults)."""
+    from aisra.clearance import (
+        DEFAULT_CLEARANCE_HALF_WIDTH,
+        DEFAULT_CLEARANCE_MEMORY,
+        DEFAULT_CLEARANCE_TURN,
+        check_clearance,
+    )
+
+    if spec == "off":
+        return (0.0, 0.0, 0.0)
+    parts = spec.split("@")
+    try:
+        if len(parts) > 3:
+            raise ValueError(spec)
+        values = tuple(float(x) for x in parts)
+        d, m, t = values + (0.0, DEFAULT_CLEARANCE_MEMORY, DEFAULT_CLEARANCE_TURN)[len(values) :]
+    except ValueError:
+        raise AisraError(
+            f"clearance takes off, D, D@M or D@M@T (m @ s @ rad/s), got {spec!r}"
+        ) from None
+    check_clearance(d, DEFAULT_CLEARANCE_HALF_WIDTH, m, t)
+    return (d, m, t)
+
+
 def driver_specs(
-    models: Sequence[str], references: Sequence[str], front_blind: Sequence[str] = ("free",)
+    models: Sequence[str],
+    references: Sequence[str],
+    front_blind: Sequence[str] = ("free",),
+    clearance: Sequence[str] = ("off",),
 ) -> list[DriverSpec]:
     """The models (named ``model``, or ``model:DIR`` when there are several), each with every
-    ``front_blind`` setting (``NAME[slow]`` etc. unless the one setting is ``free``), then the
-    reference drivers."""
+    ``front_blind`` setting (``NAME[slow]`` etc. unless the one setting is ``free``) and every
+    ``clearance`` setting (``off``, or ``D@M@T``: :func:`parse_clearance`; shown as
+    ``NAME[free,clear=D@M@T]`` unless the one setting is ``off``), then the reference drivers."""
     from aisra.front_blind import FRONT_BLIND_MODES
 
+    clears = [(c, parse_clearance(c)) for c in dict.fromkeys(clearance)] or [
+        ("off", (0.0, 0.0, 0.0))
+    ]
     settings = list(dict.fromkeys(front_blind)) or ["free"]
     for fb in settings:
         if fb not in FRONT_BLIND_MODES:
@@ -223,8 +259,12 @@ def driver_specs(
             name, k = f"{base}#{k}", k + 1
         names.add(name)
         for fb in settings:
-            shown = name if settings == ["free"] else f"{name}[{fb}]"
-            specs.append(DriverSpec(shown, "model", str(Path(m).resolve()), fb))
+            for text, cl in clears:
+                tags = ([] if settings == ["free"] else [fb]) + (
+                    [] if [c for c, _ in clears] == ["off"] else [f"clear={text}"]
+                )
+                shown = f"{name}[{','.join(tags)}]" if tags else name
+                specs.append(DriverSpec(shown, "model", str(Path(m).resolve()), fb, cl))
     for r in references:
         if r not in REFERENCE_DRIVERS:
             raise AisraError(
@@ -244,7 +284,12 @@ def make_driver(spec: DriverSpec, seed: int) -> Any:
         from aisra.control import ControlConfig
         from sim.drive import PolicyDriver
 
-        config = ControlConfig(front_blind=spec.front_blind)  # type: ignore[arg-type]
+        config = ControlConfig(
+            front_blind=spec.front_blind,  # type: ignore[arg-type]
+            clearance_distance=spec.clearance[0],
+            clearance_memory=spec.clearance[1],
+            clearance_turn=spec.clearance[2],
+        )
         driver: Any = PolicyDriver(str(spec.model), config)
         driver.name = spec.name
         return driver
@@ -294,6 +339,7 @@ def run_episode(task: Task) -> dict[str, Any]:
     metrics = {
         "interventions": s["interventions"],
         "collisions": s["collisions"],
+        "dark_collisions": s["dark_collisions"],
         "stuck": s["stuck"],
         "walker_hits": s["walker_hits"],
         "success": int(s["interventions"] == 0),
@@ -321,6 +367,7 @@ def run_episode(task: Task) -> dict[str, Any]:
         "metrics": metrics,
         "events": [
             {"t": round(e.t, 2), "x": round(e.x, 3), "y": round(e.y, 3), "kind": e.kind}
+            | ({"dark": True} if e.dark else {})
             for e in ep.events
         ],
         "wall_s": round(ep.wall_seconds, 3),

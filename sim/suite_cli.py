@@ -61,6 +61,14 @@ def add_suite_command(sub: Any) -> argparse.ArgumentParser:
         "once per setting, as MODEL[setting] (free)",
     )
     s.add_argument(
+        "--clearance",
+        default="off",
+        metavar="off|D[@M][,…]",
+        help="the models' clearance check (aisra.clearance): D m of travel swept along the "
+        "command, M s of memory of valid returns; several score each model once per setting, as "
+        "MODEL[clear=D@M] (off)",
+    )
+    s.add_argument(
         "--laser-profile",
         metavar="PATH|NAME",
         help="the laser's sensor model for every episode: a profile YAML or a built-in name "
@@ -97,7 +105,9 @@ def cmd_suite(args: argparse.Namespace) -> int:
         worlds=_names(args.worlds),
         levels=_names(args.levels),
     )
-    drivers = driver_specs(args.model, _names(args.drivers), _names(args.front_blind))
+    drivers = driver_specs(
+        args.model, _names(args.drivers), _names(args.front_blind), _names(args.clearance)
+    )
     from sim.engine import SimConfig
     from sim.profile_cli import laser_config
 

@@ -272,7 +272,13 @@ def build_report(
         },
         "headline": headline(overall, comps, drivers),
         "drivers": [
-            {"name": d.name, "kind": d.kind, "model": d.model, "front_blind": d.front_blind}
+            {
+                "name": d.name,
+                "kind": d.kind,
+                "model": d.model,
+                "front_blind": d.front_blind,
+                "clearance": list(d.clearance),
+            }
             for d in drivers
         ],
         "worlds": world_list,

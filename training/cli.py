@@ -20,6 +20,7 @@ from training.augment_dropout import (
     AUGMENT_PARTS,
     DEFAULT_DROPOUT_PROFILE,
     DropoutAugment,
+    dropout_summary,
     parse_augment,
 )
 from training.esn import ESNClassifier
@@ -82,14 +83,22 @@ def _temporal(p: argparse.ArgumentParser) -> None:
         "--augment",
         default="none",
         metavar="none|" + ",".join(AUGMENT_PARTS),
-        help="mirror: add mirrored scans; dropout (train, --model mlp): add scans with the "
-        "invalid returns of --dropout-profile; both: mirror,dropout",
+        help="mirror: add mirrored scans; dropout: add scans with the invalid returns of "
+        "--dropout-profile or --masks (train, cv, grid; every --model; in cv and grid only each "
+        "fold's training part); both: mirror,dropout",
     )
     k.add_argument(
         "--dropout-profile",
         default=DEFAULT_DROPOUT_PROFILE,
         metavar="NAME|PATH",
         help=f"laser profile the dropout masks are drawn from ({DEFAULT_DROPOUT_PROFILE})",
+    )
+    k.add_argument(
+        "--masks",
+        default=None,
+        metavar="LIB.npz",
+        help="draw the dropout masks from this mask library of real scans (aisra-extract "
+        "masks) instead of --dropout-profile",
     )
     k.add_argument(
         "--dropout-copies",
@@ -223,20 +232,21 @@ def model_params(args: argparse.Namespace, validation_fraction: float) -> dict[s
 
 
 def augment_parts(args: argparse.Namespace) -> tuple[str, ...]:
-    """``--augment`` as its parts; dropout only where it is implemented (train, mlp)."""
+    """``--augment`` as its parts."""
     try:
-        parts = parse_augment(args.augment)
+        return parse_augment(args.augment)
     except ValueError as e:
         raise AisraError(str(e)) from None
-    if "dropout" in parts and (args.command != "train" or getattr(args, "model", "mlp") != "mlp"):
-        raise AisraError("--augment dropout is implemented for 'train' with --model mlp only")
-    return parts
 
 
 def dropout_augment(args: argparse.Namespace) -> DropoutAugment | None:
     """The ``--augment dropout`` settings (None without it); the masks' seed is ``--seed``."""
     if "dropout" not in augment_parts(args):
+        if getattr(args, "masks", None):
+            raise AisraError("--masks needs --augment dropout")
         return None
+    if getattr(args, "masks", None):
+        return DropoutAugment.from_library(args.masks, args.seed, args.dropout_copies)
     return DropoutAugment.from_profile(args.dropout_profile, args.seed, args.dropout_copies)
 
 
@@ -244,17 +254,18 @@ def cmd_train(args: argparse.Namespace) -> int:
     from training.dataset import load_dataset
     from training.train import format_summary, train_and_export
 
+    dropout = dropout_augment(args)
     ds = load_dataset(args.dataset)
     params = model_params(args, 0.1)
     if args.model != "mlp":
         from training.train_temporal import format_temporal_summary, train_and_export_temporal
 
-        report = train_and_export_temporal(ds, args.out, args.model, params, not args.quiet)
+        report = train_and_export_temporal(
+            ds, args.out, args.model, params, not args.quiet, dropout=dropout
+        )
         print(format_temporal_summary(report, args.out))
         return 0
-    report = train_and_export(
-        ds, args.out, params, progress=not args.quiet, dropout=dropout_augment(args)
-    )
+    report = train_and_export(ds, args.out, params, progress=not args.quiet, dropout=dropout)
     print(format_summary(report, args.out))
     return 0
 
@@ -264,6 +275,7 @@ def cmd_cv(args: argparse.Namespace) -> int:
     from training.dataset import load_dataset
     from training.parallel import fit_backend
 
+    dropout = dropout_augment(args)
     ds = load_dataset(args.dataset)
     with fit_backend(args.jobs, args.scheduler) as where:
         result = run_cv(
@@ -274,6 +286,7 @@ def cmd_cv(args: argparse.Namespace) -> int:
             seed=args.seed,
             progress=not args.quiet,
             kind=args.model,
+            dropout=dropout,
         )
     result["ran_on"] = where
     print(format_cv(result))
@@ -293,6 +306,7 @@ def cmd_grid(args: argparse.Namespace) -> int:
     from training.train import check_out_dir, format_summary, train_and_export
 
     grid = load_grid(args.grid, args.model)
+    dropout = dropout_augment(args)
     ds = load_dataset(args.dataset)
     if args.export is not None:
         check_out_dir(args.export)
@@ -311,6 +325,7 @@ def cmd_grid(args: argparse.Namespace) -> int:
             factor=args.factor,
             progress=not args.quiet,
             kind=args.model,
+            dropout=dropout,
         )
     shown = table.drop(columns=["mean_fit_seconds"])
     print(shown.to_string(index=False, float_format=lambda v: f"{v:.4f}"))
@@ -323,6 +338,7 @@ def cmd_grid(args: argparse.Namespace) -> int:
         "candidates": n_candidates(grid),
         "grid": {k: [list(v) if isinstance(v, tuple) else v for v in vs] for k, vs in grid.items()},
         "base_params": params,
+        "dropout": None if dropout is None else dropout_summary(dropout),
         "best_params": best,
         "ran_on": where,
     }
@@ -336,10 +352,12 @@ def cmd_grid(args: argparse.Namespace) -> int:
         if args.model != "mlp":
             from training.train_temporal import format_temporal_summary, train_and_export_temporal
 
-            report = train_and_export_temporal(ds, args.export, args.model, final, not args.quiet)
+            report = train_and_export_temporal(
+                ds, args.export, args.model, final, not args.quiet, dropout=dropout
+            )
             print(format_temporal_summary(report, args.export))
             return 0
-        report = train_and_export(ds, args.export, final, progress=not args.quiet)
+        report = train_and_export(ds, args.export, final, progress=not args.quiet, dropout=dropout)
         print(format_summary(report, args.export))
     return 0
 

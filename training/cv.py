@@ -14,6 +14,7 @@ from sklearn.model_selection import (
 )
 
 from aisra.errors import AisraError
+from training.augment_dropout import DropoutAugment, dropout_summary, with_fill
 from training.dataset import Dataset, require_train_test
 from training.models import model_pipeline
 from training.parallel import joblib_progress
@@ -81,12 +82,14 @@ def run_cv(
     seed: int = 0,
     progress: bool = True,
     kind: str = "mlp",
+    dropout: DropoutAugment | None = None,
 ) -> dict[str, Any]:
     """Cross-validate on the train split (the test split stays unseen); per fold and mean ± std.
 
     The rows go in time order with their recording and time (:mod:`training.temporal`), so every
     kind sees sequences and every fold reports decision-point metrics and the persistence
-    baseline beside accuracy and macro-F1.
+    baseline beside accuracy and macro-F1. ``dropout`` (``--augment dropout``) masks each
+    fold's training part only (:class:`training.augment_dropout.DropoutPipeline`).
     """
     require_train_test(ds)
     rows = sequence_rows(ds, ds.train)
@@ -98,7 +101,7 @@ def run_cv(
     reset_gap = float(params.get("reset_gap", DEFAULT_RESET_GAP))
     with joblib_progress(folds, "folds", disable=not progress):
         scores = cross_validate(
-            model_pipeline(kind, params, class_names=ds.classes),
+            model_pipeline(kind, params, class_names=ds.classes, dropout=with_fill(dropout, ds)),
             x,
             y,
             groups=groups,
@@ -127,6 +130,7 @@ def run_cv(
         "seed": seed,
         "kind": kind,
         "params": params,
+        "dropout": None if dropout is None else dropout_summary(dropout),
         "per_fold": per_fold,
         "summary": summary,
     }

@@ -27,6 +27,7 @@ from training.nets import ExportGraph
 
 INPUT_NAME = "ranges"
 OUTPUT_NAME = "probabilities"
+FEATURES_NAME = "features"  # the MLP's last hidden layer, the input of aisra.readout
 
 
 def software_versions() -> dict[str, str]:
@@ -73,11 +74,69 @@ def torch_to_onnx(
     return buf.getvalue()
 
 
-def onnx_bytes(graph: nn.Module, beams: int) -> bytes:
-    """The ONNX serialisation of ``graph`` with a dynamic batch axis."""
+def onnx_bytes(graph: nn.Module, beams: int, features: bool = False) -> bytes:
+    """The ONNX serialisation of ``graph`` with a dynamic batch axis (outputs probabilities,
+    and the features when ``features``)."""
     example = (torch.zeros(2, beams, dtype=torch.float32),)
     batch = ({0: torch.export.Dim("batch")},)
-    return torch_to_onnx(graph, example, [INPUT_NAME], [OUTPUT_NAME], batch)
+    outputs = [OUTPUT_NAME, FEATURES_NAME] if features else [OUTPUT_NAME]
+    return torch_to_onnx(graph, example, [INPUT_NAME], outputs, batch)
+
+
+def output_layer(data: bytes) -> tuple[bytes, dict[str, Any]]:
+    """Where the exported MLP's output layer is, for :mod:`aisra.readout`: the graph's
+    ``features → Gemm|MatMul(+Add) → Softmax`` node(s), as ``model.json``'s
+    ``training.readout`` (``features``, ``weights``, ``bias``, ``layout``: ``"out_in"`` for a
+    Gemm with ``transB`` (PyTorch's ``[classes, features]``), else ``"in_out"``). The exporter
+    drops an all-zero bias; it is put back as an initializer so the readout can replace it."""
+    import onnx
+    from onnx import numpy_helper
+
+    model = onnx.load_from_string(data)
+    g = model.graph
+    inits = {t.name: t for t in g.initializer}
+    gemm = next((n for n in g.node if n.op_type == "Gemm" and n.input[0] == FEATURES_NAME), None)
+    if gemm is None or gemm.input[1] not in inits:
+        raise ModelError("the exported graph has no Gemm on its features output")
+    attrs = {a.name: onnx.helper.get_attribute_value(a) for a in gemm.attribute}
+    if attrs.get("transA", 0) != 0 or attrs.get("alpha", 1.0) != 1.0:
+        raise ModelError("the exported output layer is a Gemm with transA or alpha")
+    if len(gemm.input) > 2 and attrs.get("beta", 1.0) != 1.0:
+        raise ModelError("the exported output layer is a Gemm with a scaled bias")
+    trans_b = attrs.get("transB", 0) == 1
+    weight = inits[gemm.input[1]]
+    n_out = weight.dims[0] if trans_b else weight.dims[1]
+    if len(gemm.input) < 3 or gemm.input[2] not in inits:
+        bias_name = gemm.input[1].rsplit(".", 1)[0] + ".bias"
+        g.initializer.append(numpy_helper.from_array(np.zeros(n_out, np.float32), bias_name))
+        del gemm.input[2:]
+        gemm.input.append(bias_name)
+        for a in gemm.attribute:
+            if a.name == "beta":
+                a.f = 1.0
+        data = model.SerializeToString()
+    readout = {
+        "features": FEATURES_NAME,
+        "weights": gemm.input[1],
+        "bias": gemm.input[2],
+        "layout": "out_in" if trans_b else "in_out",
+    }
+    return data, readout
+
+
+def logit_margin(graph: ExportGraph, rows: npt.NDArray[np.float32] | None) -> float:
+    """The median over ``rows`` of the top logit minus the mean of the others: the logit that
+    :mod:`aisra.readout` teaches a corrected class (the others 0), so that a correction is as
+    confident as the trained model typically is. 1 without rows."""
+    if rows is None or len(rows) == 0:
+        return 1.0
+    mlp: nn.Module = graph.mlp
+    with torch.no_grad():
+        x = torch.as_tensor(np.asarray(rows, dtype=np.float32))
+        z = mlp(x * graph.scale + graph.offset).numpy().astype(np.float64)
+    top = z.max(axis=1)
+    others = (z.sum(axis=1) - top) / max(z.shape[1] - 1, 1)
+    return max(float(np.median(top - others)), 1.0)
 
 
 def artifact_meta(
@@ -123,13 +182,23 @@ def export_artifact(
     training: dict[str, Any] | None = None,
     metrics: dict[str, Any] | None = None,
     dataset_sha256: str | None = None,
+    train_rows: npt.NDArray[np.float32] | None = None,
 ) -> ModelMeta:
-    """Write ``model.onnx`` and ``model.json`` to ``out_dir`` atomically and return the meta."""
+    """Write ``model.onnx`` and ``model.json`` to ``out_dir`` atomically and return the meta.
+
+    An :class:`training.nets.MLP` is exported with its last hidden layer as a second output
+    (``features``) and ``training.readout`` says where its output layer is (see
+    :func:`output_layer`), so that the node can adapt it on line; ``train_rows`` (ranges in
+    metres, e.g. the train split) set the correction's target logit (:func:`logit_margin`)."""
     scale, offset = scaler_arrays(scaler)
     if scale.shape[0] != beams:
         raise ModelError(f"the scaler has {scale.shape[0]} features but the model {beams} beams")
-    graph = ExportGraph(mlp, scale, offset)
-    data = onnx_bytes(graph, beams)
+    graph = ExportGraph(mlp, scale, offset, features=True)
+    data = onnx_bytes(graph, beams, features=graph.features)
+    if graph.features:
+        data, readout = output_layer(data)
+        readout["target"] = logit_margin(graph, train_rows)
+        training = (training or {}) | {"readout": readout}
     meta = artifact_meta(
         classes=classes,
         beams=beams,
@@ -156,7 +225,9 @@ def torch_probabilities(
 __all__ = [
     "artifact_meta",
     "export_artifact",
+    "logit_margin",
     "onnx_bytes",
+    "output_layer",
     "software_versions",
     "torch_probabilities",
     "torch_to_onnx",

@@ -15,12 +15,21 @@ float64 predicting the change to the next scan on every beam::
 or the rigid-motion prediction (``"rigid"``: it learns a correction to the geometry). The
 targets ``s(n+1) − base(n)`` are clipped to ``±target_clip`` (a lost return or revealed space is
 not averaged into a bias), ``ridge`` is large (the states are many, the beams are 360). Fed back
-on its own predictions, ``ŝ`` replaces ``s`` from the second step on.
+on its own predictions, ``ŝ`` replaces ``s`` from the second step on. ``readout="rls"`` learns
+``W_out`` on-line instead, by recursive least squares with forgetting (:class:`aisra.rls.RLS`,
+the readout the robot adapts on-line; ``P(0) = I / ridge``), one sample at a time through the
+training stream in time order, and keeps the weights it ends with.
+
+:class:`MLPForward` is the small network: a torch MLP on the same input ``u(n)`` (no state)
+predicting the same clipped change over the same ``base``, trained by Adam on mean squared error;
+its weights are copied to numpy to predict.
 
 :func:`evaluate` rolls every predictor out from every start of the held-out time blocks, fed
 back for 1, 2, 5, 10 and 25 steps, and reports per-beam absolute error (median, p90, m; over
 the beams where the true scan has a return) and the share of front-sector beams whose error
 flips the stop-zone decision (nearer than ``stop_distance``, predicted against true).
+:func:`rotation_agreement` checks a recording's motion source against its scans (does the
+laser turn as the odometry says?), which the rigid base depends on.
 """
 
 from __future__ import annotations
@@ -156,7 +165,28 @@ def from_bag(path: Path | str, motion: str = "odom", beams: int = 360) -> ScanSe
 # -- the learned model --------------------------------------------------------------------
 
 
-class ESNForward:
+class _ScanInput:
+    """What the learned models share: the input ``u(n)`` and the base they correct."""
+
+    index_: npt.NDArray[np.int64]
+    range_max_: float
+    period_: float
+    max_linear: float
+    max_angular: float
+    base_kind: str
+
+    def inputs(self, s: FloatArray, cmd: FloatArray) -> FloatArray:
+        pooled = s[:, self.index_].min(axis=2) / self.range_max_
+        return np.hstack([pooled, cmd[:, :1] / self.max_linear, cmd[:, 1:2] / self.max_angular])
+
+    def base(self, s: FloatArray, cmd: FloatArray) -> FloatArray:
+        """What the model corrects: the rigid-motion prediction, or the current scan."""
+        if self.base_kind == "rigid":
+            return rigid_predict(s, cmd[:, 0], cmd[:, 1], self.period_, self.range_max_)
+        return s
+
+
+class ESNForward(_ScanInput):
     """The reservoir forward model (module docstring). ``fit`` on a :class:`ScanSequence`."""
 
     def __init__(
@@ -175,7 +205,12 @@ class ESNForward:
         target_clip: float = 0.3,
         max_linear: float = BURGER_MAX_LINEAR,
         max_angular: float = BURGER_MAX_ANGULAR,
+        readout: str = "ridge",
+        forgetting: float = 0.9995,
     ) -> None:
+        if readout not in ("ridge", "rls"):
+            raise ValueError(f"readout must be ridge or rls, got {readout!r}")
+        self.readout_kind, self.forgetting = readout, forgetting
         self.units, self.leak, self.spectral_radius = units, leak, spectral_radius
         self.input_scaling, self.bias_scaling, self.density = input_scaling, bias_scaling, density
         self.ridge, self.pool, self.washout, self.seed = ridge, pool, washout, seed
@@ -199,23 +234,14 @@ class ESNForward:
             "max_angular",
             "base_kind",
             "target_clip",
+            "forgetting",
         )
-        return {k: getattr(self, k) for k in keys}
+        return {k: getattr(self, k) for k in keys} | {"readout": self.readout_kind}
 
     # the pieces of one step, batched over rows
-    def inputs(self, s: FloatArray, cmd: FloatArray) -> FloatArray:
-        pooled = s[:, self.index_].min(axis=2) / self.range_max_
-        return np.hstack([pooled, cmd[:, :1] / self.max_linear, cmd[:, 1:2] / self.max_angular])
-
     def features(self, x: FloatArray) -> FloatArray:
         """The readout's input: the state and a constant."""
         return np.hstack([x, np.ones((len(x), 1))])
-
-    def base(self, s: FloatArray, cmd: FloatArray) -> FloatArray:
-        """What the readout corrects: the rigid-motion prediction, or the current scan."""
-        if self.base_kind == "rigid":
-            return rigid_predict(s, cmd[:, 0], cmd[:, 1], self.period_, self.range_max_)
-        return s
 
     def update(self, x: FloatArray, s: FloatArray, cmd: FloatArray) -> FloatArray:
         drive = self.inputs(s, cmd) @ self.W_in_.T + self.b_
@@ -255,14 +281,14 @@ class ESNForward:
         A = None
         B = None
         rows = 0
+        rls = None
+        if self.readout_kind == "rls":
+            from aisra.rls import RLS
+
+            rls = RLS(np.zeros((self.units + 1, beams)), self.forgetting, float(self.ridge))
         for seq in seqs:
             X = self.states(seq)
-            end = segment_ends(seq.starts)
-            since = np.arange(len(seq)) - np.maximum.accumulate(
-                np.where(seq.starts, np.arange(len(seq)), 0)
-            )
-            keep = (np.arange(len(seq)) < end) & (since >= self.washout)
-            i = np.flatnonzero(keep)
+            i = training_rows(seq, self.washout)
             Z = self.features(X[i])
             # clipped: a lost return or revealed space is not something to average into a bias
             D = np.clip(
@@ -270,39 +296,147 @@ class ESNForward:
                 -self.target_clip,
                 self.target_clip,
             )
+            rows += len(i)
+            if rls is not None:
+                for z, d in zip(Z, D, strict=True):
+                    rls.update(z, d)
+                continue
             A = Z.T @ Z if A is None else A + Z.T @ Z
             B = Z.T @ D if B is None else B + Z.T @ D
-            rows += len(i)
+        self.rows_fitted_ = rows
+        if rls is not None:
+            self.W_out_ = np.asarray(rls.W, dtype=np.float64)
+            return self
         assert A is not None and B is not None
         pen = np.full(len(A), float(self.ridge))
         pen[-1] = 0.0
         A[np.diag_indices_from(A)] += pen
-        self.W_out_ = np.linalg.solve(A, B)
-        self.rows_fitted_ = rows
+        self.W_out_ = np.asarray(np.linalg.solve(A, B), dtype=np.float64)
         return self
+
+
+def training_rows(seq: ScanSequence, washout: int) -> npt.NDArray[np.int64]:
+    """The rows with a next scan in their segment, ``washout`` rows or more into it."""
+    end = segment_ends(seq.starts)
+    n = np.arange(len(seq))
+    since = n - np.maximum.accumulate(np.where(seq.starts, n, 0))
+    rows: npt.NDArray[np.int64] = np.flatnonzero((n < end) & (since >= washout))
+    return rows
+
+
+class MLPForward(_ScanInput):
+    """The small network (module docstring): ``u(n)`` → ``hidden`` ReLU layers → the change
+    over ``base`` on every beam. No state: :meth:`states` and :meth:`update` carry nothing."""
+
+    def __init__(
+        self,
+        hidden: tuple[int, ...] = (128, 128),
+        pool: int = 36,
+        base_kind: str = "rigid",
+        target_clip: float = 0.1,
+        epochs: int = 60,
+        batch_size: int = 256,
+        lr: float = 1e-3,
+        weight_decay: float = 1e-5,
+        seed: int = 0,
+        max_linear: float = BURGER_MAX_LINEAR,
+        max_angular: float = BURGER_MAX_ANGULAR,
+    ) -> None:
+        self.hidden, self.pool = hidden, pool
+        self.base_kind, self.target_clip = base_kind, target_clip
+        self.epochs, self.batch_size = epochs, batch_size
+        self.lr, self.weight_decay = lr, weight_decay
+        self.seed, self.max_linear, self.max_angular = seed, max_linear, max_angular
+        self.units = 0
+
+    def states(self, seq: ScanSequence) -> FloatArray:
+        return np.zeros((len(seq), 0))
+
+    def update(self, x: FloatArray, s: FloatArray, cmd: FloatArray) -> FloatArray:
+        return np.zeros((len(s), 0))
+
+    def readout(self, x: FloatArray, s: FloatArray, cmd: FloatArray) -> FloatArray:
+        h = self.inputs(s, cmd)
+        for i, (w, b) in enumerate(self.layers_):
+            h = h @ w + b
+            if i < len(self.layers_) - 1:
+                h = np.maximum(h, 0.0)
+        return np.clip(self.base(s, cmd) + h, MIN_PREDICTED_RANGE, self.range_max_)
+
+    def fit(self, seqs: Sequence[ScanSequence]) -> MLPForward:
+        import torch
+        from torch import nn
+
+        from training.estimator import torch_threads
+
+        self.beams_ = seqs[0].scans.shape[1]
+        self.range_max_ = float(seqs[0].range_max)
+        self.period_ = float(seqs[0].period)
+        self.index_ = pool_index(self.beams_, self.pool)
+        U, D = [], []
+        for seq in seqs:
+            i = training_rows(seq, 0)
+            s, c = seq.scans[i], seq.commands[i]
+            U.append(self.inputs(s, c))
+            D.append(
+                np.clip(seq.scans[i + 1] - self.base(s, c), -self.target_clip, self.target_clip)
+            )
+        u = torch.tensor(np.vstack(U), dtype=torch.float32)
+        d = torch.tensor(np.vstack(D), dtype=torch.float32)
+        torch.manual_seed(self.seed)
+        sizes = (u.shape[1], *self.hidden, self.beams_)
+        mods: list[nn.Module] = []
+        for k in range(len(sizes) - 1):
+            mods.append(nn.Linear(sizes[k], sizes[k + 1]))
+            if k < len(sizes) - 2:
+                mods.append(nn.ReLU())
+        net = nn.Sequential(*mods)
+        opt = torch.optim.Adam(net.parameters(), lr=self.lr, weight_decay=self.weight_decay)
+        gen = torch.Generator().manual_seed(self.seed)
+        with torch_threads(1):
+            for _ in range(self.epochs):
+                for idx in torch.randperm(len(u), generator=gen).split(self.batch_size):
+                    opt.zero_grad()
+                    loss = torch.mean((net(u[idx]) - d[idx]) ** 2)
+                    loss.backward()
+                    opt.step()
+        self.layers_ = [
+            (
+                m.weight.detach().numpy().T.astype(np.float64),
+                m.bias.detach().numpy().astype(np.float64),
+            )
+            for m in net
+            if isinstance(m, nn.Linear)
+        ]
+        self.rows_fitted_ = len(u)
+        self.final_loss_ = float(loss.detach())
+        return self
+
+
+LearnedForward = ESNForward | MLPForward
 
 
 # -- evaluation ---------------------------------------------------------------------------
 
 
 def rollouts(
-    predictor: str | ESNForward, seq: ScanSequence, horizon: int
+    predictor: str | LearnedForward, seq: ScanSequence, horizon: int
 ) -> tuple[FloatArray, npt.NDArray[np.int64]]:
     """Predictions ``(H, N, B)`` fed back for ``horizon`` steps from each of ``N`` starts
     (every row with ``horizon`` more rows in its segment); returns them and the start rows.
     ``predictor``: ``"copy"``, ``"rigid"`` or a fitted :class:`ESNForward` (its state
-    teacher-forced on the real scans up to the start)."""
+    teacher-forced on the real scans up to the start) or :class:`MLPForward`."""
     end = segment_ends(seq.starts)
     t0 = np.flatnonzero(np.arange(len(seq)) + horizon <= end)
     out = np.empty((horizon, len(t0), seq.scans.shape[1]))
     s = seq.scans[t0]
     x = None
-    if isinstance(predictor, ESNForward):
+    if not isinstance(predictor, str):
         X = predictor.states(seq)
         x = np.where(seq.starts[t0][:, None], 0.0, X[np.maximum(t0 - 1, 0)])
     for h in range(horizon):
         cmd = seq.commands[t0 + h]
-        if isinstance(predictor, ESNForward):
+        if not isinstance(predictor, str):
             assert x is not None
             x = predictor.update(x, s, cmd)
             nxt = predictor.readout(x, s, cmd)
@@ -315,6 +449,45 @@ def rollouts(
     return out, t0
 
 
+def rotation_agreement(
+    seq: ScanSequence, max_shift_deg: int = 30, lag: int = 0
+) -> dict[str, float]:
+    """Whether the motion source's turning is the laser's: per pair of consecutive scans, the
+    rotation (whole canonical beams, within ``±max_shift_deg``) that best matches them (median
+    |Δ| over beams with a return in both), against ``ω·period`` from the commands. Returns the
+    total |turn| of each (rad), their correlation and the least-squares slope of scan-matched on
+    commanded rotation (≈ 1 when they agree; a forward translation biases it a little). ``lag``:
+    compare with the command ``lag`` scans later (a motion source late or early)."""
+    b = seq.scans.shape[1]
+    step = 2 * math.pi / b
+    ok = ~seq.starts[1:]
+    a, nxt = seq.scans[:-1][ok], seq.scans[1:][ok]
+    seen_next = nxt < seq.range_max - 1e-6
+    shifts = np.arange(-round(max_shift_deg * b / 360), round(max_shift_deg * b / 360) + 1)
+    err = np.full((len(shifts), len(a)), np.inf)
+    for i, k in enumerate(shifts):
+        moved = np.roll(a, -k, axis=1)
+        both = seen_next & (moved < seq.range_max - 1e-6)
+        d = np.where(both, np.abs(moved - nxt), np.nan)
+        enough = both.sum(axis=1) >= b // 8
+        with np.errstate(all="ignore"):
+            med = np.nanmedian(d[enough], axis=1) if enough.any() else np.zeros(0)
+        err[i, enough] = med
+    found = np.isfinite(err).any(axis=0)
+    scan = shifts[np.argmin(err, axis=0)][found] * step
+    shifted = np.roll(seq.commands[:, 1], -lag)[:-1]
+    cmd = shifted[ok][found] * seq.period
+    corr = float(np.corrcoef(scan, cmd)[0, 1]) if len(cmd) > 2 and cmd.std() > 0 else math.nan
+    slope = float(scan @ cmd / (cmd @ cmd)) if cmd @ cmd > 0 else math.nan
+    return {
+        "pairs": int(found.sum()),
+        "commanded_turn_rad": float(np.abs(cmd).sum()),
+        "scan_matched_turn_rad": float(np.abs(scan).sum()),
+        "correlation": corr,
+        "slope": slope,
+    }
+
+
 def front_mask(beams: int, half_angle: float = DEFAULT_STOP_HALF_ANGLE) -> npt.NDArray[np.bool_]:
     a = canonical_angles(beams)
     return np.abs(np.mod(a + math.pi, 2 * math.pi) - math.pi) <= half_angle + 1e-9
@@ -322,7 +495,7 @@ def front_mask(beams: int, half_angle: float = DEFAULT_STOP_HALF_ANGLE) -> npt.N
 
 def evaluate(
     seqs: Sequence[ScanSequence],
-    models: dict[str, ESNForward] | None = None,
+    models: dict[str, LearnedForward] | None = None,
     horizons: Sequence[int] = HORIZONS,
     stop_distance: float = DEFAULT_STOP_DISTANCE,
 ) -> dict[str, dict[str, dict[str, float]]]:
@@ -330,7 +503,7 @@ def evaluate(
     copy and rigid baselines and each of ``models``."""
     H = max(horizons)
     result: dict[str, dict[str, dict[str, float]]] = {}
-    predictors: dict[str, str | ESNForward] = {"copy": "copy", "rigid": "rigid"}
+    predictors: dict[str, str | LearnedForward] = {"copy": "copy", "rigid": "rigid"}
     predictors.update(models or {})
     for name, predictor in predictors.items():
         errs: dict[int, list[FloatArray]] = {h: [] for h in horizons}
@@ -359,36 +532,42 @@ def evaluate(
 
 
 def plot_errors(results: dict[str, dict[str, dict[str, dict[str, float]]]], path: Path) -> Path:
-    """One panel per data set: median (solid) and p90 (dashed) error against horizon."""
+    """One column per data set: median (top) and p90 (bottom) error against horizon, one line
+    per predictor (baselines dashed), log-log."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(results), figsize=(5 * len(results), 4), squeeze=False)
-    for ax, (title, res) in zip(axes[0], results.items(), strict=True):
-        for i, (name, by_h) in enumerate(res.items()):
-            hs = [int(h) for h in by_h]
-            colour = f"C{i}"
-            ax.plot(
-                hs,
-                [by_h[str(h)]["median_m"] for h in hs],
-                "o-",
-                color=colour,
-                label=f"{name} median",
-            )
-            ax.plot(
-                hs, [by_h[str(h)]["p90_m"] for h in hs], "s--", color=colour, label=f"{name} p90"
-            )
-        ax.set_xscale("log")
-        ax.set_xlabel("horizon (steps fed back)")
-        ax.set_ylabel("per-beam |error| (m)")
-        ax.set_title(title)
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7)
+    n = len(results)
+    fig, axes = plt.subplots(2, n, figsize=(4.6 * n, 7), squeeze=False, sharex=True)
+    for col, (title, res) in enumerate(results.items()):
+        for row, (key, what) in enumerate((("median_m", "median"), ("p90_m", "p90"))):
+            ax = axes[row][col]
+            for i, (name, by_h) in enumerate(res.items()):
+                hs = [int(h) for h in by_h]
+                style = "--" if name in ("copy", "rigid") else "-"
+                marker = "s" if name.endswith("+rigid") or name == "rigid" else "o"
+                ax.plot(
+                    hs,
+                    [max(by_h[str(h)][key], 1e-3) for h in hs],
+                    style,
+                    marker=marker,
+                    color=f"C{i}",
+                    label=name,
+                    lw=2.2 if name in ("copy", "rigid") else 1.2,
+                )
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            ax.set_ylabel(f"per-beam |error| {what} (m)")
+            ax.set_title(title if row == 0 else "", fontsize=10)
+            ax.grid(True, which="both", alpha=0.3)
+            if row == 1:
+                ax.set_xlabel("horizon (steps fed back)")
+    axes[0][0].legend(fontsize=7, ncol=2)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
 

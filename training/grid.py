@@ -21,6 +21,7 @@ from sklearn.experimental import enable_halving_search_cv  # noqa: F401
 from sklearn.model_selection import GridSearchCV, HalvingGridSearchCV
 
 from aisra.errors import AisraError
+from training.augment_dropout import DropoutAugment, with_fill
 from training.cv import check_folds, splitter, train_groups
 from training.dataset import Dataset, require_train_test
 from training.models import KIND_KEYS, model_pipeline
@@ -123,6 +124,7 @@ def make_search(
     factor: int = 3,
     kind: str = "mlp",
     class_names: list[str] | None = None,
+    dropout: DropoutAugment | None = None,
 ) -> GridSearchCV | HalvingGridSearchCV:
     """The scikit-learn search over the pipeline; ``n_jobs=None`` so joblib's backend decides.
 
@@ -131,7 +133,7 @@ def make_search(
     unused = sorted(set(grid) - set(KIND_KEYS[kind]))
     if unused:
         raise AisraError(f"grid key(s) {', '.join(unused)} do not apply to --model {kind}")
-    pipe = model_pipeline(kind, params, class_names=class_names)
+    pipe = model_pipeline(kind, params, class_names=class_names, dropout=dropout)
     cv = splitter(folds, seed, grouped)
     if search == "exhaustive":
         return GridSearchCV(
@@ -221,10 +223,13 @@ def run_grid(
     factor: int = 3,
     progress: bool = True,
     kind: str = "mlp",
+    dropout: DropoutAugment | None = None,
 ) -> tuple[pd.DataFrame, dict[str, Any]]:
     """Search ``grid`` on the train split; returns the results table and the best parameters.
 
     The rows go in time order with their recording and time (:mod:`training.temporal`).
+    ``dropout`` (``--augment dropout``) masks each fold's training part only
+    (:class:`training.augment_dropout.DropoutPipeline`).
     """
     require_train_test(ds)
     rows = sequence_rows(ds, ds.train)
@@ -234,7 +239,17 @@ def run_grid(
         groups = ds.groups[rows]  # type: ignore[index]
     check_folds(y, ds.classes, folds, groups, "train")
     searcher = make_search(
-        grid, params, folds, seed, grouped, search, resource, factor, kind, list(ds.classes)
+        grid,
+        params,
+        folds,
+        seed,
+        grouped,
+        search,
+        resource,
+        factor,
+        kind,
+        list(ds.classes),
+        with_fill(dropout, ds),
     )
     total = n_candidates(grid) * folds if search == "exhaustive" else None
     with joblib_progress(total, "grid fits", disable=not progress):

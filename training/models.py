@@ -24,9 +24,10 @@ from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.pipeline import Pipeline
 
 from data_tools.scaler import scaler_arrays, scaler_to_dict
+from training.augment_dropout import DropoutAugment, DropoutPipeline
 from training.esn import ESNClassifier
 from training.history import SequenceMLP
-from training.temporal import N_META, split_meta
+from training.temporal import DEFAULT_RESET_GAP, N_META, split_meta
 
 MODEL_KINDS = ("mlp", "history", "esn")
 MLP_KEYS = (
@@ -118,11 +119,16 @@ def model_pipeline(
     params: dict[str, Any],
     class_names: Sequence[str] | None = None,
     scaler: dict[str, Any] | None = None,
+    dropout: DropoutAugment | None = None,
 ) -> Pipeline:
-    """``RangeScaler`` then the estimator of ``kind`` (see the module docstring)."""
-    return Pipeline(
-        [("scale", RangeScaler(scaler)), ("mlp", make_estimator(kind, params, class_names))]
-    )
+    """``RangeScaler`` then the estimator of ``kind`` (see the module docstring); with
+    ``dropout`` (``--augment dropout``), a :class:`~training.augment_dropout.DropoutPipeline`
+    that adds masked copies of the rows it is fitted on."""
+    steps = [("scale", RangeScaler(scaler)), ("mlp", make_estimator(kind, params, class_names))]
+    if dropout is None:
+        return Pipeline(steps)
+    gap = float(params.get("reset_gap", DEFAULT_RESET_GAP))
+    return DropoutPipeline(steps, dropout=dropout, reset_gap=gap)
 
 
 __all__ = ["KIND_KEYS", "MODEL_KINDS", "RangeScaler", "make_estimator", "model_pipeline"]

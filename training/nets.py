@@ -54,7 +54,13 @@ class MLP(nn.Module):
 
 
 class ExportGraph(nn.Module):
-    """Metres in, probabilities out: min-max scaling, the MLP, softmax."""
+    """Metres in, probabilities out: min-max scaling, the MLP, softmax.
+
+    With ``features`` (and an :class:`MLP`, whose last module is the output layer) it returns
+    ``(probabilities, features)``: ``features`` the input of the output layer (the last hidden
+    layer after its ReLU; the scaled ranges when there is no hidden layer), the features that
+    :mod:`aisra.readout` adapts the output layer on.
+    """
 
     scale: torch.Tensor
     offset: torch.Tensor
@@ -64,12 +70,25 @@ class ExportGraph(nn.Module):
         mlp: nn.Module,
         scale: npt.ArrayLike,
         offset: npt.ArrayLike,
+        features: bool = False,
     ) -> None:
         super().__init__()
         self.mlp = mlp
+        self.features = features and has_output_layer(mlp)
         self.register_buffer("scale", torch.as_tensor(np.asarray(scale, dtype=np.float32)))
         self.register_buffer("offset", torch.as_tensor(np.asarray(offset, dtype=np.float32)))
 
-    def forward(self, ranges: torch.Tensor) -> torch.Tensor:
+    def forward(self, ranges: torch.Tensor) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
         x = ranges * self.scale + self.offset
-        return torch.softmax(self.mlp(x), dim=-1)
+        if not self.features:
+            return torch.softmax(self.mlp(x), dim=-1)
+        layers = self.mlp.layers
+        assert isinstance(layers, nn.Sequential)
+        h = layers[:-1](x)
+        return torch.softmax(layers[-1](h), dim=-1), h
+
+
+def has_output_layer(mlp: nn.Module) -> bool:
+    """Whether ``mlp`` is laid out as :class:`MLP` (``layers`` ending in a Linear)."""
+    layers = getattr(mlp, "layers", None)
+    return isinstance(layers, nn.Sequential) and isinstance(layers[-1], nn.Linear)

@@ -215,6 +215,7 @@ def train_and_export(
             training=tparams,
             metrics=model_json_metrics(metrics),
             dataset_sha256=ds.sha256,
+            train_rows=np.asarray(xtr[:4096], dtype=np.float32),
         )
         return parity_check(staging, pipe, scaler, xte)
 

@@ -18,6 +18,7 @@ import numpy.typing as npt
 
 from aisra.errors import AisraError
 from data_tools.scaler import scaler_to_dict
+from training.augment_dropout import DropoutAugment, with_fill
 from training.dataset import Dataset, require_train_test
 from training.metrics import classification_metrics, majority_baseline
 from training.models import model_pipeline
@@ -64,9 +65,18 @@ def _training_params(kind: str, est: Any) -> dict[str, Any]:
 
 
 def train_and_export_temporal(
-    ds: Dataset, out: Path | str, kind: str, params: dict[str, Any], progress: bool = True
+    ds: Dataset,
+    out: Path | str,
+    kind: str,
+    params: dict[str, Any],
+    progress: bool = True,
+    dropout: DropoutAugment | None = None,
 ) -> dict[str, Any]:
-    """Fit ``kind`` on the train split's sequences, evaluate, export ``out``; the report dict."""
+    """Fit ``kind`` on the train split's sequences, evaluate, export ``out``; the report dict.
+
+    ``dropout`` (``--augment dropout``) adds masked copies of the training sequences, one
+    persistent mask sequence per segment (:func:`training.augment_dropout.dropout_sequences`);
+    the test rows are never masked."""
     out = Path(out)
     check_out_dir(out)
     require_train_test(ds)
@@ -76,7 +86,9 @@ def train_and_export_temporal(
     Xte, yte = dataset_matrix(ds, rows_te), ds.y[rows_te]
     if kind != "esn":
         params = params | {"verbose": progress}
-    pipe = model_pipeline(kind, params, class_names=ds.classes, scaler=scaler)
+    pipe = model_pipeline(
+        kind, params, class_names=ds.classes, scaler=scaler, dropout=with_fill(dropout, ds)
+    )
     t0 = time.perf_counter()
     pipe.fit(Xtr, ytr)
     fit_seconds = time.perf_counter() - t0
@@ -93,6 +105,10 @@ def train_and_export_temporal(
         metrics[split] = classification_metrics(y, pred, classes, proba)
         sequence[split] = report_metrics(X, y, pred, labels, float(est.reset_gap))
     tparams = _training_params(kind, est)
+    if dropout is not None:
+        aug = tparams.get("augment")
+        tparams["augment"] = f"{aug},dropout" if aug and aug != "none" else "dropout"
+        tparams["dropout"] = pipe.dropout_info_
 
     def export(staging: Path) -> dict[str, Any]:
         export_step_artifact(

@@ -18,6 +18,7 @@ from benchmarks.latency.per_scan import PerScanConfig, run_per_scan
 from benchmarks.latency.platform_info import platform_info
 from benchmarks.latency.report import REFERENCES, add_ratios, goals, markdown, text_table
 from data_tools.progress import progress_bar
+from ros_nodes.params import EXECUTORS
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -59,6 +60,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--no-profile", action="store_true", help="skip the node profile (--ros)")
     p.add_argument(
+        "--executors",
+        default="single",
+        help="the node's rclpy executor(s), comma-separated: single (SingleThreadedExecutor), "
+        "events (rclpy.experimental.EventsExecutor); two are run side by side, alternating "
+        "(--ros; default single)",
+    )
+    p.add_argument(
         "--no-temporal",
         action="store_true",
         help="skip the rows of the models with memory (history, ESN 200/400/1000 units), "
@@ -71,6 +79,19 @@ def check_args(args: argparse.Namespace) -> None:
     """What the argparse types leave: ``--scans`` and the durations are positive already."""
     if args.warmup < 0:
         raise AisraError("--warmup must be at least 0")
+    executors = parse_executors(args.executors)
+    args.executors = executors
+
+
+def parse_executors(text: str) -> tuple[str, ...]:
+    """``--executors``: names from the node's ``executor`` parameter, each once."""
+    names = tuple(s.strip() for s in text.split(",") if s.strip())
+    bad = [n for n in names if n not in EXECUTORS]
+    if not names or bad or len(set(names)) != len(names):
+        raise AisraError(
+            f"--executors must list distinct names of {', '.join(EXECUTORS)}, not {text!r}"
+        )
+    return names
 
 
 def run(args: argparse.Namespace, argv: Sequence[str]) -> dict[str, Any]:
@@ -122,6 +143,7 @@ def run(args: argparse.Namespace, argv: Sequence[str]) -> dict[str, Any]:
                 profile=not args.no_profile,
                 out_dir=args.out,
                 seed=args.seed,
+                executors=args.executors,
             ),
             quiet=args.quiet,
         )
@@ -143,7 +165,7 @@ def run(args: argparse.Namespace, argv: Sequence[str]) -> dict[str, Any]:
         result["goals"]["esn400_controller_p50_le_2x_mlp"] = esn_goal(per_scan["cases"])
         from benchmarks.latency.adapt import adapt_goal
 
-        result["goals"]["esn400_adapted_command_p50_le_1.1x"] = adapt_goal(per_scan["cases"])
+        result["goals"]["learning_on_command_p50_le_1.1x"] = adapt_goal(per_scan["cases"])
     info["load_average_end"] = platform_info()["load_average"]
     return result
 

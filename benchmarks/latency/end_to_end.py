@@ -7,6 +7,13 @@ The driver publishes at a fixed rate from one thread and spins its executor betw
 the latency is ``perf_counter_ns`` just before ``publish`` to the driver's cmd_vel callback.
 The driver drops its ``~/prediction`` subscription once connected, so the node publishes only
 cmd_vel per scan, as on the robot.
+
+With more than one rclpy executor (``E2EConfig.executors``, the node's ``executor`` parameter)
+the fixed rates run side by side: :data:`SIDE_BY_SIDE_ROUNDS` rounds, each starting one node per
+executor in turn (the order reversed every round: A B, B A, ...) for a share of the duration,
+so a burst of load from elsewhere falls on all of them. The first executor's cases keep their
+names (``e2e_5hz``); the others' get the executor's name after them (``e2e_5hz_events``). The
+ramp and the profile are the first executor's.
 """
 
 from __future__ import annotations
@@ -28,8 +35,8 @@ from aisra.atomic import write_text
 from aisra.errors import AisraError
 from aisra.stamps import ns_to_stamp
 from benchmarks.latency.report import PROFILE_ROWS
+from benchmarks.latency.sched import SchedTimes, sched_times
 from benchmarks.latency.sched import per_scan as sched_per_scan
-from benchmarks.latency.sched import sched_times
 from benchmarks.latency.timing import summarize
 from harness.synthetic import LDS01, room_ranges
 
@@ -41,6 +48,8 @@ PROFILE_HZ = 200.0
 # A step of the ramp is tried again once before it counts as not sustained, so that one burst
 # of load from elsewhere on a shared machine does not end the ramp.
 RAMP_TRIES = 2
+# Rounds of the fixed rates when executors are compared (each gets duration / rounds per round).
+SIDE_BY_SIDE_ROUNDS = 4
 NODE_CALLBACKS = [
     ("ros_nodes/aisra_node.py", "_on_scan"),
     ("ros_nodes/aisra_node.py", "_on_diagnostics"),
@@ -67,6 +76,8 @@ class E2EConfig:
     profile: bool = True
     out_dir: Path | None = None  # where the profiles' text goes
     seed: int = 0
+    executors: tuple[str, ...] = ("single",)  # the node's executor parameter; several: compared
+    rounds: int = SIDE_BY_SIDE_ROUNDS  # of the fixed rates, when several executors are compared
 
 
 def ros_unavailable() -> str | None:
@@ -194,11 +205,41 @@ class RatePublisher:
         return RateRun(rate_hz, achieved, n, latencies, publish, list(client.diagnostics), stalls)
 
 
-def bench_node_parameters(cfg: E2EConfig) -> dict[str, Any]:
+def bench_node_parameters(cfg: E2EConfig, executor: str | None = None) -> dict[str, Any]:
     params: dict[str, Any] = {"model_dir": str(cfg.model_dir), "use_stamped": True}
     if cfg.providers:
         params["providers"] = list(cfg.providers)
+    params["executor"] = executor or cfg.executors[0]
     return params
+
+
+def merge_runs(runs: list[RateRun]) -> RateRun:
+    """The runs of one rate (one per round) as one."""
+    if len(runs) == 1:
+        return runs[0]
+    sent = sum(r.sent for r in runs)
+    seconds = sum(r.sent / r.achieved_hz for r in runs if r.achieved_hz > 0)
+    return RateRun(
+        runs[0].rate_hz,
+        sent / seconds if seconds > 0 else 0.0,
+        sent,
+        np.concatenate([r.latencies_ns for r in runs]),
+        np.concatenate([r.publish_ns for r in runs]),
+        [d for r in runs for d in r.diagnostics],
+        sum(r.driver_stalls for r in runs),
+    )
+
+
+def _sched_sum(a: SchedTimes | None, before: SchedTimes | None, after: SchedTimes | None) -> Any:
+    """``a`` plus the counters' change from ``before`` to ``after`` (None if any is unknown)."""
+    if a is None or before is None or after is None:
+        return None
+    return SchedTimes(*(x + (z - y) for x, y, z in zip(a, before, after, strict=True)))
+
+
+def case_name(key: str, executor: str, cfg: E2EConfig) -> str:
+    """``e2e_<key>`` for the first executor, ``e2e_<key>_<executor>`` for the others."""
+    return f"e2e_{key}" if executor == cfg.executors[0] else f"e2e_{key}_{executor}"
 
 
 def _ramp_rates(cfg: E2EConfig) -> list[float]:
@@ -252,48 +293,54 @@ def _run_end_to_end(cfg: E2EConfig, quiet: bool) -> dict[str, Any]:
     params = bench_node_parameters(cfg)
     cases: dict[str, dict[str, Any]] = {}
     ramp: list[dict[str, Any]] = []
-    with (
-        NodeProcess(params=params) as node,
-        ScanClient(stamped=True, domain_id=node.domain_id) as client,
-    ):
-        _connect(client)
-        publisher = RatePublisher(client, ranges)
-        publisher.run(WARMUP_HZ, WARMUP_S)
-        for key, rate in FIXED_RATES.items():
-            _say(quiet, f"end to end: {rate:g} Hz for {cfg.duration:g} s")
-            assert node.proc is not None
-            pids = {"node": node.proc.pid, "driver": os.getpid()}
-            before = {who: sched_times(pid) for who, pid in pids.items()}
-            run = publisher.run(rate, cfg.duration)
-            after = {who: sched_times(pid) for who, pid in pids.items()}
-            cases[f"e2e_{key}"] = run.summary(f"scan → cmd_vel through ROS 2 at {rate:g} Hz")
-            cases[f"e2e_{key}"]["sched"] = {
-                who: sched_per_scan(before[who], after[who], run.sent) for who in pids
+    rounds = 1 if len(cfg.executors) == 1 else cfg.rounds
+    seconds = cfg.duration / rounds
+    runs: dict[tuple[str, str], list[RateRun]] = {}
+    zero = SchedTimes(0, 0, 0)
+    sched: dict[tuple[str, str, str], SchedTimes | None] = {}
+    max_sustained: float | None = None
+    limited_by = "its top rate"  # replaced below when a step fails
+    for round_ in range(rounds):
+        order = cfg.executors if round_ % 2 == 0 else cfg.executors[::-1]
+        for executor in order:
+            node_params = bench_node_parameters(cfg, executor)
+            with (
+                NodeProcess(params=node_params) as node,
+                ScanClient(stamped=True, domain_id=node.domain_id) as client,
+            ):
+                _connect(client)
+                publisher = RatePublisher(client, ranges)
+                publisher.run(WARMUP_HZ, WARMUP_S)
+                for key, rate in FIXED_RATES.items():
+                    _say(quiet, f"end to end: {rate:g} Hz for {seconds:g} s (executor {executor})")
+                    assert node.proc is not None
+                    pids = {"node": node.proc.pid, "driver": os.getpid()}
+                    before = {who: sched_times(pid) for who, pid in pids.items()}
+                    runs.setdefault((executor, key), []).append(publisher.run(rate, seconds))
+                    for who, pid in pids.items():
+                        k = (executor, key, who)
+                        sched[k] = _sched_sum(sched.get(k, zero), before[who], sched_times(pid))
+                if executor == cfg.executors[0] and round_ == rounds - 1:
+                    max_sustained, limited_by = _ramp(cfg, publisher, ramp, quiet)
+                domain_id = node.domain_id
+    for (executor, key), parts in runs.items():
+        run = merge_runs(parts)
+        rate = FIXED_RATES[key]
+        name = case_name(key, executor, cfg)
+        cases[name] = run.summary(
+            f"scan → cmd_vel through ROS 2 at {rate:g} Hz"
+            + ("" if executor == cfg.executors[0] else f", executor {executor}")
+        )
+        cases[name]["executor"] = executor
+        cases[name]["sched"] = {
+            who: sched_per_scan(zero, sched[(executor, key, who)], run.sent)
+            for who in ("node", "driver")
+        }
+        if key == "200hz" and executor == cfg.executors[0]:
+            cases["driver_publish_200hz"] = {
+                "description": "driver: LaserScan publish() call (serialise + DDS write)",
+                **summarize(run.publish_ns),
             }
-            if key == "200hz":
-                cases["driver_publish_200hz"] = {
-                    "description": "driver: LaserScan publish() call (serialise + DDS write)",
-                    **summarize(run.publish_ns),
-                }
-        max_sustained: float | None = None
-        limited_by = "its top rate"  # replaced below when a step fails
-        for rate in _ramp_rates(cfg):
-            for attempt in range(1, RAMP_TRIES + 1):
-                _say(quiet, f"end to end ramp: {rate:g} Hz for {cfg.ramp_duration:g} s")
-                run = publisher.run(rate, cfg.ramp_duration)
-                step = run.counts() | {"attempt": attempt}
-                if run.answered:
-                    step |= {k: v for k, v in summarize(run.latencies_ns).items() if k != "n"}
-                ramp.append(step)
-                if run.sustained:
-                    break
-            if not run.sustained:
-                limited_by = (
-                    "dropped scans" if run.dropped else "the driver (it could not publish faster)"
-                )
-                break
-            max_sustained = rate
-        domain_id = node.domain_id
     serial = serialisation_costs(
         {"laserscan_360": scan_msg(ranges[0], LDS01, 1), "twiststamped": TwistStamped()}
     )
@@ -302,6 +349,8 @@ def _run_end_to_end(cfg: E2EConfig, quiet: bool) -> dict[str, Any]:
     result: dict[str, Any] = {
         "domain_id": domain_id,
         "node_params": params,
+        "executors": list(cfg.executors),
+        "side_by_side_rounds": rounds,
         "prediction_subscriber": False,
         "cases": cases,
         "ramp": ramp,
@@ -313,6 +362,28 @@ def _run_end_to_end(cfg: E2EConfig, quiet: bool) -> dict[str, Any]:
         result["profile"] = run_profile(cfg, ranges)
     result["notes"] = notes(result)
     return result
+
+
+def _ramp(
+    cfg: E2EConfig, publisher: RatePublisher, ramp: list[dict[str, Any]], quiet: bool
+) -> tuple[float | None, str]:
+    """The rate ramp (steps appended to ``ramp``): the highest rate sustained, and what ended it."""
+    max_sustained: float | None = None
+    for rate in _ramp_rates(cfg):
+        for attempt in range(1, RAMP_TRIES + 1):
+            _say(quiet, f"end to end ramp: {rate:g} Hz for {cfg.ramp_duration:g} s")
+            run = publisher.run(rate, cfg.ramp_duration)
+            step = run.counts() | {"attempt": attempt}
+            if run.answered:
+                step |= {k: v for k, v in summarize(run.latencies_ns).items() if k != "n"}
+            ramp.append(step)
+            if run.sustained:
+                break
+        if not run.sustained:
+            why = "dropped scans" if run.dropped else "the driver (it could not publish faster)"
+            return max_sustained, why
+        max_sustained = rate
+    return max_sustained, "its top rate"
 
 
 def run_profile(cfg: E2EConfig, ranges: npt.NDArray[np.float32]) -> dict[str, Any]:
@@ -412,6 +483,21 @@ def notes(result: dict[str, Any]) -> list[str]:
                     f"{head}, which overlap: on a busy machine the publishing thread can be "
                     "switched out for the receiver it just woke, so the node's work can run "
                     "inside the driver's publish call."
+                )
+    executors = result.get("executors", [])
+    for other in executors[1:]:
+        for key in FIXED_RATES:
+            a, b = cases.get(f"e2e_{key}"), cases.get(f"e2e_{key}_{other}")
+            if a and b:
+                ratios = ", ".join(
+                    f"{q} {b[f'{q}_us']:.0f} against {a[f'{q}_us']:.0f} µs "
+                    f"({b[f'{q}_us'] / a[f'{q}_us']:.2f}×)"
+                    for q in ("p50", "p90", "p99")
+                )
+                out.append(
+                    f"At {a['rate_hz']:g} Hz, executor {other} against {executors[0]} (side by "
+                    f"side, {result['side_by_side_rounds']} alternating rounds): {ratios}; "
+                    f"dropped {b['dropped']} against {a['dropped']}."
                 )
     ser = [cases[k]["p50_us"] for k in cases if k.startswith(("serialise_", "deserialise_"))]
     if ser:

@@ -160,7 +160,7 @@ def run_per_scan(
         cases += temporal_cases(cfg.temporal_models, scans360)
         from benchmarks.latency.adapt import adapt_cases
 
-        cases += adapt_cases(cfg.temporal_models, scans360)
+        cases += adapt_cases(cfg.temporal_models, scans360, cfg.model_dir)
 
     before, t0 = thread_sched_times(), time.monotonic_ns()
     samples = run_interleaved(cases, cfg.iterations, cfg.warmup, progress=progress)

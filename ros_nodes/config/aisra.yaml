@@ -49,10 +49,20 @@
     front_blind_scale: 0.5
     # consecutive blind scans before front_blind acts
     front_blind_scans: 1
+    # m of travel swept along the command: forward motion stops when the footprint would meet a valid return, current or remembered (0: off)
+    clearance_distance: 0.0
+    # m; the swept footprint's radius (the robot's plus a margin)
+    clearance_half_width: 0.125
+    # s a valid return is remembered for the clearance sweep, moved by the commands sent
+    clearance_memory: 0.4
+    # rad/s; a blocked command that does not turn turns in place away from what blocks it (0: it stands)
+    clearance_turn: 1.0
     # drive from start-up (else wait for ~/enable) (read-only)
     start_enabled: true
     # s between /diagnostics messages (read-only)
     diagnostics_period: 1.0
+    # rclpy executor: 'single' (SingleThreadedExecutor) or 'events' (rclpy.experimental.EventsExecutor: Jazzy's rclpy >= 7.1.4, Kilted) (read-only)
+    executor: "single"
     # Where the laser sits on the robot (see docs/node.md, "The laser's mounting"):
     # the robot's frame: model input and stop zone are in it (TF: base_frame -> scan frame) (read-only)
     base_frame: "base_link"

@@ -186,6 +186,9 @@ def test_without_a_real_scan_nothing_is_driven(policy: OnnxPolicy) -> None:
     assert not ride.holds_watchdog(1.0)
     ride.on_real(forward_scene(), 0.0, 0.0, now=0.0)
     assert ride.holds_watchdog(1.1) and not ride.holds_watchdog(1.3)
+    # a clock that went back (a simulator restarted, a bag looped) does not hold the watchdog
+    ride.on_real(forward_scene(), 0.0, 0.0, now=50.0)
+    assert ride.holds_watchdog(50.5) and not ride.holds_watchdog(10.0)
 
 
 def test_ride_config_is_checked() -> None:

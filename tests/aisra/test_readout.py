@@ -1,5 +1,6 @@
-"""aisra.readout: the ESN split (onnxruntime features, numpy readout), learning a correction,
-revert, and save → load (the saved model gives the adapted probabilities in onnxruntime)."""
+"""aisra.readout: the ESN and MLP splits (onnxruntime features, numpy readout), learning a
+correction, revert, and save → load (the saved model gives the adapted probabilities in
+onnxruntime); an MLP exported before adaptation loads but cannot adapt, and says why."""
 
 from __future__ import annotations
 
@@ -11,12 +12,15 @@ import pytest
 
 from aisra.artifact import check_artifact, sha256_file
 from aisra.errors import ModelError
+from aisra.labels import CLASS_NAMES
 from aisra.policy import OnnxPolicy
-from aisra.readout import AdaptivePolicy, adaptable, class_of_command
+from aisra.readout import AdaptivePolicy, adaptable, class_of_command, not_adaptable
 
 pytest.importorskip("torch")
 
 from harness.memory_model import memory_rows, train_memory_model
+from harness.sector_model import write_sector_model
+from harness.synthetic import labeled_scans
 
 
 @pytest.fixture(scope="module")
@@ -41,13 +45,13 @@ def test_the_numpy_readout_reproduces_the_graph(esn_dir: Path) -> None:
     ref = run(OnnxPolicy(esn_dir), rows)
     ad = AdaptivePolicy(esn_dir)
     assert adaptable(ad.meta) and ad.meta.training["readout"]["weights"] == "W_out"
-    assert ad.temperature > 0 and ad.rls.W.shape == (121, len(ad.classes))
+    assert ad.target > 0 and ad.rls.W.shape == (121, len(ad.classes))
     ad.reset_state()
     for r, p in zip(rows, ref, strict=True):
         out = ad.step_proba(r)
         np.testing.assert_array_equal(out, p)  # not adapted: the graph's own probabilities
         assert ad.features is not None
-        np.testing.assert_allclose(ad.readout_proba(ad.features), p, atol=2e-5)
+        np.testing.assert_allclose(ad.readout_proba(ad.features), p, atol=1e-5)
 
 
 def test_corrections_change_the_class_then_save_load_and_revert(
@@ -88,9 +92,105 @@ def test_corrections_change_the_class_then_save_load_and_revert(
     np.testing.assert_array_equal(run(ad, rows), before)
 
 
-def test_a_model_without_an_adaptable_readout_is_refused(sector_model: Path) -> None:
-    with pytest.raises(ModelError, match="no adaptable readout"):
+def test_an_mlp_exported_before_adaptation_loads_but_cannot_adapt(sector_model: Path) -> None:
+    plain = OnnxPolicy(sector_model)  # the committed fixture: no features output
+    assert plain.meta.kind == "mlp" and not adaptable(plain.meta)
+    reason = not_adaptable(plain.meta)
+    assert reason is not None and "exported before on-line adaptation" in reason
+    with pytest.raises(ModelError, match="exported before on-line adaptation"):
         AdaptivePolicy(sector_model)
+
+
+@pytest.fixture(scope="module")
+def mlp_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A 2-hidden-layer MLP with random weights and biases, exported as aisra-train does."""
+    import torch
+
+    from harness.sector_model import scaler_dict
+    from training.export import export_artifact
+    from training.nets import MLP
+
+    torch.manual_seed(0)
+    mlp = MLP(360, (24, 16), 9)
+    with torch.no_grad():
+        for p in mlp.parameters():
+            p.add_(0.05 * torch.randn_like(p))
+    out = tmp_path_factory.mktemp("mlp") / "model"
+    export_artifact(
+        mlp,
+        out,
+        classes=list(CLASS_NAMES),
+        beams=360,
+        scaler=scaler_dict(),
+        train_rows=mlp_scans(64, seed=5),
+    )
+    return out
+
+
+def mlp_scans(n: int, seed: int) -> np.ndarray:
+    x, _ = labeled_scans(n, 360, CLASS_NAMES, seed=seed, distractors=0.3)
+    return x.astype(np.float32)
+
+
+@pytest.mark.parametrize("kind", ["trained", "hand_weighted"])
+def test_the_mlp_readout_reproduces_the_graph_learns_and_saves(
+    kind: str, mlp_dir: Path, tmp_path: Path
+) -> None:
+    if kind == "trained":
+        model = mlp_dir
+    else:  # torch-free: the hand-weighted fixture's adaptable variant
+        pytest.importorskip("onnx")
+        model = tmp_path / "sector"
+        write_sector_model(model, features=True)
+    ad = AdaptivePolicy(model, forgetting=1.0, alpha=1.0)
+    info = ad.meta.training["readout"]
+    assert adaptable(ad.meta) and info["features"] == "features"
+    assert info["layout"] == ("out_in" if kind == "trained" else "in_out") and ad.target > 0
+    rows = mlp_scans(40, seed=7)
+    ref = OnnxPolicy(model).predict_proba(rows)
+    units = ad.rls.W.shape[0] - 1
+    assert units == (16 if kind == "trained" else 360)
+    for r, p in zip(rows, ref, strict=True):
+        out = ad.step_proba(r)
+        np.testing.assert_array_equal(out, p)  # not adapted: the graph's own probabilities
+        assert ad.features is not None and ad.features.shape == (units + 1,)
+        np.testing.assert_allclose(ad.readout_proba(ad.features), p, atol=1e-5)
+
+    # Corrections: the first 10 scans, each taught as the class it is least sure of.
+    taught = ref[:10].argmin(axis=1)
+    for r, c in zip(rows[:10], taught, strict=True):
+        ad.step_proba(r)
+        assert ad.learn(int(c)).accepted
+    after = ad.predict_proba(rows)
+    assert ad.adapted and (after[:10].argmax(axis=1) == taught).mean() >= 0.9
+    for r, p in zip(rows, after, strict=True):  # the graph fed the readout = RLS's readout
+        np.testing.assert_allclose(ad.step_proba(r), p, atol=1e-5)
+        assert ad.features is not None
+        np.testing.assert_allclose(ad.readout_proba(ad.features), p, atol=1e-5)
+    assert not np.allclose(after, ref, atol=1e-3)
+    saved = tmp_path / "adapted"
+    ad.save(saved)
+    check_artifact(saved)
+    np.testing.assert_allclose(OnnxPolicy(saved).predict_proba(rows), after, atol=1e-5)
+    again = AdaptivePolicy(saved)
+    np.testing.assert_allclose(again.rls.W0, ad.rls.W, atol=1e-6)
+    ad.revert()
+    np.testing.assert_array_equal(ad.predict_proba(rows), ref)
+
+
+def test_a_readout_that_does_not_fit_the_features_is_refused(tmp_path: Path) -> None:
+    pytest.importorskip("onnx")
+    model = tmp_path / "sector"
+    write_sector_model(model, features=True)
+    meta = json.loads((model / "model.json").read_text())
+    meta["training"]["readout"]["layout"] = "out_in"  # [360, 9] read as [classes, features]
+    (model / "model.json").write_text(json.dumps(meta))
+    with pytest.raises(ModelError, match="does not fit 360 features and 9 classes"):
+        AdaptivePolicy(model)
+    meta["training"]["readout"] |= {"layout": "in_out", "features": "hidden"}
+    (model / "model.json").write_text(json.dumps(meta))
+    with pytest.raises(ModelError, match="no features output 'hidden'"):
+        AdaptivePolicy(model)
 
 
 def test_class_of_command_is_the_nearest_in_the_clamped_units() -> None:

@@ -43,9 +43,11 @@ PER_SCAN_CASES = {
     "controller_esn200",
     "controller_esn400",
     # learning from corrections (benchmarks.latency.adapt)
-    "rls_update_esn400",
-    "controller_esn400_adapted",
-    "controller_esn400_learning",
+    *(
+        f"{case}_{name}" if case == "rls_update" else f"controller_{name}_{case}"
+        for name in ("esn400", "mlp")
+        for case in ("rls_update", "unadapted", "adapted", "learning")
+    ),
     "controller_esn1000",
 }
 
@@ -87,7 +89,7 @@ def test_default_run_has_every_figure_positive_and_ordered(default_run):
         assert all("preempted_share" in s for s in cases.values())
     for name, s in cases.items():
         check_summary(name, s, SCANS)
-        if name not in ("timer", "rls_update_esn400"):  # the update is a part, not a path
+        if name != "timer" and not name.startswith("rls_update"):  # a part, not a path
             r = s["ratios"]
             assert r["p99_share_of_budget"] > 0 and r["tx2_over_p50"] > r["i7_over_p50"] > 0
     assert "timer" not in [k for k, v in cases.items() if "ratios" in v]
@@ -106,12 +108,16 @@ def test_default_run_has_every_figure_positive_and_ordered(default_run):
     assert esn_goal["measured_ratio"] == pytest.approx(
         cases["controller_esn400"]["p50_us"] / cases["controller_step"]["p50_us"]
     )
-    adapt_goal = result["goals"]["esn400_adapted_command_p50_le_1.1x"]
-    assert adapt_goal["measured_ratio"] == pytest.approx(
-        cases["controller_esn400_adapted"]["p50_us"] / cases["controller_esn400"]["p50_us"]
-    )
-    # learning in the callback costs the update on top of the command's path
-    assert cases["controller_esn400_learning"]["p50_us"] > cases["controller_esn400"]["p50_us"]
+    adapt_goal = result["goals"]["learning_on_command_p50_le_1.1x"]
+    for name, plain in (("esn400", "controller_esn400"), ("mlp", "controller_step")):
+        assert adapt_goal[f"{name}_adapted_ratio"] == pytest.approx(
+            cases[f"controller_{name}_adapted"]["p50_us"] / cases[plain]["p50_us"]
+        )
+        assert adapt_goal[f"{name}_update_p99_us"] == cases[f"rls_update_{name}"]["p99_us"]
+        # learning in the callback costs the update on top of the command's path
+        assert cases[f"controller_{name}_learning"]["p50_us"] > cases[plain]["p50_us"]
+    # a 400-unit readout's update costs more than the MLP's 184-feature one
+    assert cases["rls_update_esn400"]["p50_us"] > cases["rls_update_mlp"]["p50_us"]
     # a bigger reservoir costs more per scan
     assert cases["controller_esn1000"]["p50_us"] > cases["controller_esn200"]["p50_us"]
 
@@ -317,3 +323,52 @@ def test_ros_node_that_cannot_start_is_one_error(tmp_path):
     pytest.importorskip("rclpy")
     with pytest.raises(AisraError, match="aisra-node exited with status 2"):
         run_end_to_end(E2EConfig(tmp_path, duration=0.5, profile=False), quiet=True)
+
+
+@pytest.mark.parametrize("bad", ["multi", "single,single", "", "single,fast"])
+def test_bad_executors_are_one_line_exit_2(tmp_path, capsys, bad):
+    code = bench(tmp_path / "no-model", tmp_path, "--scans", "50", "--executors", bad)
+    err = capsys.readouterr().err.strip()
+    assert code == 2
+    assert len(err.splitlines()) == 1 and "--executors" in err and repr(bad) in err
+    assert not (tmp_path / "bench.json").exists()
+
+
+def test_runs_of_one_rate_merge_into_one():
+    from benchmarks.latency.end_to_end import RateRun, merge_runs
+
+    a = RateRun(200.0, 200.0, 4, np.array([1, 2, 3], np.int64), np.ones(4, np.int64), [{}], 1)
+    b = RateRun(200.0, 100.0, 2, np.array([4, 5], np.int64), np.ones(2, np.int64), [], 2)
+    m = merge_runs([a, b])
+    assert (m.sent, m.answered, m.dropped, m.driver_stalls) == (6, 5, 1, 3)
+    assert m.achieved_hz == pytest.approx(6 / (4 / 200 + 2 / 100))  # scans over their seconds
+    assert m.latencies_ns.tolist() == [1, 2, 3, 4, 5] and len(m.diagnostics) == 1
+
+
+@pytest.mark.ros
+def test_ros_executors_side_by_side():
+    """Two executors, alternating in rounds: each its own cases, the first's under the old names."""
+    pytest.importorskip("rclpy.experimental", reason="this rclpy has no EventsExecutor")
+    cfg = E2EConfig(
+        Path(__file__).resolve().parents[1] / "fixtures" / "sector_model",  # torch-free
+        duration=0.4,
+        ramp_duration=0.2,
+        ramp_max_hz=100.0,
+        profile=False,
+        executors=("single", "events"),
+        rounds=2,
+    )
+    e2e = run_end_to_end(cfg, quiet=True)
+    cases = e2e["cases"]
+    assert (e2e["executors"], e2e["side_by_side_rounds"]) == (["single", "events"], 2)
+    assert e2e["node_params"]["executor"] == "single"
+    for key, rate in (("5hz", 5.0), ("200hz", 200.0)):
+        per_round = max(2, round(rate * cfg.duration / cfg.rounds))
+        for name, executor in ((f"e2e_{key}", "single"), (f"e2e_{key}_events", "events")):
+            s = cases[name]
+            assert s["executor"] == executor and s["sent"] == 2 * per_round, (name, s)
+            assert s["answered"] == s["n"] > 0
+            check_summary(name, s)
+    assert "driver_publish_200hz_events" not in cases and "driver_publish_200hz" in cases
+    assert [step["rate_hz"] for step in e2e["ramp"]][:1] == [100.0]  # the first executor's
+    assert any("executor events against single" in line for line in e2e["notes"])

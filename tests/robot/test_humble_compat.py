@@ -2,10 +2,13 @@
 
 Humble cannot be installed here (it is not on the package index), so: every module that goes to
 the robot parses with Python 3.10's grammar and uses no standard-library name newer than 3.10;
-the rclpy APIs it uses are :data:`RCLPY_APIS`, each with the release that brought it (all
-before Humble, rclpy 3.3); a use not in that table fails here until someone has checked it
-against Humble and added it. The robot venv ``jazzy-3.10`` of ``test_robot_envs.py`` runs the
-installed node and its tests on a real Python 3.10 as well.
+the rclpy APIs it uses are :data:`RCLPY_APIS`, each with the release that brought it (Humble,
+rclpy 3.3, or earlier) and where that was checked; a use not in that table fails here until
+someone has checked it against Humble and added it. An API newer than Humble
+(:data:`NEWER_THAN_HUMBLE`: the events executor) may only be imported inside a function under
+``except ImportError``, so that on Humble only the option that needs it is refused. The robot
+venv ``jazzy-3.10`` of ``test_robot_envs.py`` runs the installed node and its tests on a real
+Python 3.10 as well.
 """
 
 from __future__ import annotations
@@ -53,47 +56,67 @@ NEWER_THAN_310 = {
     "BaseExceptionGroup": "3.11",
 }
 
-# Every rclpy API the node uses, and the ROS 2 release that brought it (Humble is rclpy 3.3).
+# Every rclpy API the node uses, the ROS 2 release that brought it (Humble is rclpy 3.3), and
+# how that was checked (December 2026, docs/node.md "The rclpy APIs the node uses"):
+#   CL  rclpy's CHANGELOG.rst (ros2/rclpy, as stored: the Jazzy branch's, 0.5.0 to 7.1.9; rclpy
+#       versions: Bouncy 0.5, Crystal 0.6, Dashing 0.7, Eloquent 0.8, Foxy 0.9/1.0, Galactic
+#       1.1-1.9 (Rolling releases after Foxy), Humble 2.0-3.3 (Rolling releases after Galactic)),
+#       the entry that brought it;
+#   GD  the Galactic API pages on docs.ros2.org (what Galactic had, or lacked);
+#   <CL older than the changelog's first entry (0.5.0, Bouncy): at least Bouncy, so in Humble.
 RCLPY_APIS = {
-    "rclpy.init": "Ardent (signal_handler_options: Galactic)",
-    "rclpy.ok": "Ardent",
-    "rclpy.try_shutdown": "Galactic",
-    "rclpy.logging": "Bouncy",
-    "rclpy.logging.get_logger": "Bouncy",
-    "rclpy.duration.Duration": "Crystal",
-    "rclpy.exceptions.ParameterException": "Foxy",
-    "rclpy.executors.ExternalShutdownException": "Galactic",
-    "rclpy.executors.SingleThreadedExecutor": "Ardent",
-    "rclpy.node.Node": "Ardent",
-    "rclpy.parameter.Parameter": "Bouncy (declaring by Parameter.Type alone: Galactic)",
-    "rclpy.qos.qos_profile_sensor_data": "Ardent",
-    "rclpy.signals.SignalHandlerOptions": "Galactic",
-    "rclpy.time.Time": "Crystal",
+    "rclpy.init": "Ardent (<CL); signal_handler_options: Humble (CL 3.1.0, #830 Handle sigterm)",
+    "rclpy.ok": "Ardent (<CL)",
+    "rclpy.try_shutdown": "Galactic (GD lists it; CL 3.2.0 #868 aligns it with shutdown())",
+    "rclpy.logging": "Bouncy (<CL: 0.5.0 already changes its logger names)",
+    "rclpy.logging.get_logger": "Bouncy (<CL)",
+    "rclpy.duration.Duration": "Crystal (CL 0.6.0, #209 Time, Duration, Clock)",
+    "rclpy.exceptions.ParameterException": "Dashing or later, in Humble (not pinned)",
+    "rclpy.executors.Executor": "Ardent (<CL)",
+    "rclpy.executors.ExternalShutdownException": "Galactic (CL 1.1.0 #574, backported to Foxy)",
+    "rclpy.executors.SingleThreadedExecutor": "Ardent (<CL)",
+    "rclpy.node.Node": "Ardent (<CL)",
+    "rclpy.parameter.Parameter": (
+        "Crystal (CL 0.6.0 #214); declaring by Parameter.Type alone: Humble (CL 3.0.0, #798)"
+    ),
+    "rclpy.qos.qos_profile_sensor_data": "Ardent (<CL)",
+    "rclpy.signals.SignalHandlerOptions": "Humble (CL 3.1.0, #830 Handle sigterm, #814)",
+    "rclpy.time.Time": "Crystal (CL 0.6.0, #209)",
     # Methods and properties on the node, its publishers, subscriptions, timers, loggers, clock
-    "add_on_set_parameters_callback": "Foxy",
-    "create_publisher": "Ardent",
-    "create_subscription": "Ardent",
-    "create_service": "Ardent",
-    "create_timer": "Ardent",
-    "declare_parameter": "Dashing",
-    "destroy_node": "Ardent",
-    "get_clock": "Crystal",
-    "get_logger": "Bouncy",
-    "get_parameter_or": "Crystal",
-    "get_subscription_count": "Eloquent",
-    "publish": "Ardent",
-    "reset": "Ardent (Timer.reset)",
-    "spin_once": "Ardent",
-    "timer_period_ns": "Crystal (settable)",
-    "topic_name": "Galactic",
-    "wait_for_all_acked": "Galactic",
-    "add_node": "Ardent",
-    "now": "Crystal",
-    "to_msg": "Crystal",
-    "info": "Bouncy",
-    "warning": "Galactic (warn: Bouncy)",
-    "error": "Bouncy",
-    "fatal": "Bouncy",
+    "add_on_set_parameters_callback": "Foxy (CL 0.9.0, #457 multiple on-set callbacks)",
+    "create_publisher": "Ardent (<CL)",
+    "create_subscription": "Ardent (<CL)",
+    "create_service": "Ardent (<CL)",
+    "create_timer": "Ardent (<CL)",
+    "declare_parameter": "Dashing (CL 0.7.1, #325 parameter API)",
+    "destroy_node": "Ardent (<CL)",
+    "get_clock": "Crystal (CL 0.6.0, #209)",
+    "get_logger": "Bouncy (<CL)",
+    "get_parameter_or": "Crystal or later, in Humble (not pinned)",
+    "get_subscription_count": "Eloquent (CL 0.8.0, #429)",
+    "publish": "Ardent (<CL)",
+    "reset": "Ardent (<CL; Timer.reset)",
+    "spin_once": "Ardent (<CL)",
+    "timer_period_ns": "Bouncy (settable in the pre-Crystal timer.py)",
+    "topic_name": "Galactic (CL 1.1.0, #568 and #571; GD lists it)",
+    "wait_for_all_acked": "Humble (CL 3.1.0, #793; GD's Publisher has none)",
+    "add_node": "Ardent (<CL)",
+    "remove_node": "Bouncy (<CL; CL 0.6.0 #217 fixes it)",
+    "shutdown": "Bouncy (<CL; Executor.shutdown, CL 0.7.0 #309 wakes on it)",
+    "now": "Crystal (CL 0.6.0, #209)",
+    "to_msg": "Crystal (CL 0.6.0, #209)",
+    "info": "Bouncy (<CL)",
+    "warning": "Dashing (CL 0.7.0, #284 RcutilsLogger.warning; warn before)",
+    "error": "Bouncy (<CL)",
+    "fatal": "Bouncy (<CL)",
+}
+
+# rclpy APIs newer than Humble that the node uses only when asked to, each imported inside a
+# function under ``except ImportError`` (so Humble runs the node, and says why it cannot do that).
+NEWER_THAN_HUMBLE = {
+    "rclpy.experimental.EventsExecutor": (
+        "Jazzy (CL 7.1.4, #1435, backport of #1389) and Kilted: only for executor:=events"
+    ),
 }
 
 
@@ -168,6 +191,8 @@ def rclpy_uses() -> set[str]:
                 ours.add(node.name)
             elif isinstance(node, ast.Attribute) and isinstance(node.ctx, ast.Store):
                 ours.add(node.attr)
+            elif isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
+                ours.add(node.target.id)  # a dataclass field (NodeSettings.executor)
     members -= ours - set(RCLPY_APIS)
     used: set[str] = set()
     for path in (REPO / "ros_nodes").glob("*.py"):
@@ -192,8 +217,46 @@ def rclpy_uses() -> set[str]:
 
 
 def test_every_rclpy_api_used_is_in_the_humble_table() -> None:
-    unknown = sorted(rclpy_uses() - set(RCLPY_APIS))
+    unknown = sorted(rclpy_uses() - set(RCLPY_APIS) - set(NEWER_THAN_HUMBLE))
     assert unknown == [], (
         f"rclpy APIs not yet checked against Humble: {unknown}; add each to RCLPY_APIS with the "
         "release that brought it, if Humble (rclpy 3.3) has it"
     )
+
+
+def _guarded_imports(tree: ast.AST) -> dict[str, bool]:
+    """Each ``from rclpy... import name`` in ``tree``: whether a function imports it under a
+    ``try`` that catches ImportError."""
+    found: dict[str, bool] = {}
+
+    def visit(node: ast.AST, in_function: bool, guarded: bool) -> None:
+        if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("rclpy"):
+            for a in node.names:
+                name = f"{node.module}.{a.name}"
+                found[name] = found.get(name, True) and in_function and guarded
+        in_function = in_function or isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef))
+        if isinstance(node, ast.Try):
+            types = [h.type for h in node.handlers if h.type is not None]
+            catches = {n.id for t in types for n in ast.walk(t) if isinstance(n, ast.Name)}
+            ok = bool(catches & {"ImportError", "ModuleNotFoundError"})
+            for stmt in node.body:
+                visit(stmt, in_function, guarded or ok)
+            others: list[ast.AST] = [*node.handlers, *node.orelse, *node.finalbody]
+            for other in others:
+                visit(other, in_function, guarded)
+            return
+        for child in ast.iter_child_nodes(node):
+            visit(child, in_function, guarded)
+
+    visit(tree, False, False)
+    return found
+
+
+def test_apis_newer_than_humble_are_imported_only_when_asked_for() -> None:
+    imports: dict[str, bool] = {}
+    for path in (REPO / "ros_nodes").glob("*.py"):
+        for name, guarded in _guarded_imports(ast.parse(path.read_text(encoding="utf-8"))).items():
+            imports[name] = imports.get(name, True) and guarded
+    for name in NEWER_THAN_HUMBLE:
+        assert name in imports, f"{name} is listed but no longer imported: drop it"
+        assert imports[name], f"{name} must be imported in a function under except ImportError"

@@ -2,12 +2,14 @@
 
 Each case is a ROS distribution from the package index on a Python version a robot runs:
 Jazzy on Python 3.10 (Ubuntu 22.04's, as on JetPack 6 with Humble; Humble itself is not on the
-package index) and Kilted on Python 3.12 (Ubuntu 24.04's). ``AISRA_ROBOT_ENVS`` picks others
-(``"jazzy-3.12 kilted-3.12"``). ``scripts/robot_env.py`` makes the venv (numpy, onnxruntime, ROS
-rclpy and messages, pytest; colcon beside it) and runs its ``ROBOT_TESTS`` there: the colcon
-build and DDS run of ``test_robot_install.py`` and the node's own tests that need only the
-robot's libraries. A case skips, saying why, when its Python or its packages cannot be had (no
-package index); ``AISRA_REQUIRE_ROBOT=1`` makes that a failure.
+package index) and Kilted on Python 3.12 (Ubuntu 24.04's), and Kilted again with the node on
+rclpy's events executor (``-events``: ``AISRA_NODE_EXECUTOR=events``, which the harness passes
+to every node it starts as ``-p executor:=events``). ``AISRA_ROBOT_ENVS`` picks others
+(``"jazzy-3.12 kilted-3.12 jazzy-3.10-events"``). ``scripts/robot_env.py`` makes the venv
+(numpy, onnxruntime, ROS rclpy and messages, pytest; colcon beside it) and runs its
+``ROBOT_TESTS`` there: the colcon build and DDS run of ``test_robot_install.py`` and the node's
+own tests that need only the robot's libraries. A case skips, saying why, when its Python or
+its packages cannot be had (no package index); ``AISRA_REQUIRE_ROBOT=1`` makes that a failure.
 """
 
 from __future__ import annotations
@@ -21,9 +23,11 @@ from pathlib import Path
 
 import pytest
 
+from harness.process import EXECUTOR_ENV
+
 REPO = Path(__file__).resolve().parents[2]
 SCRIPT = REPO / "scripts" / "robot_env.py"
-ENVS = os.environ.get("AISRA_ROBOT_ENVS", "jazzy-3.10 kilted-3.12").split()
+ENVS = os.environ.get("AISRA_ROBOT_ENVS", "jazzy-3.10 kilted-3.12 kilted-3.12-events").split()
 
 pytestmark = [
     pytest.mark.robot,
@@ -49,12 +53,19 @@ def robot_venv(distro: str, python: str) -> None:
 
 @pytest.mark.parametrize("env", ENVS)
 def test_robot_tests_pass_in_the_robot_venv(env: str, tmp_path: Path) -> None:
-    distro, python = env.split("-")
+    distro, python, *executor = env.split("-")
     robot_venv(distro, python)
     report = tmp_path / "report.xml"
     cmd = [sys.executable, str(SCRIPT), "test", "--distro", distro, "--python", python]
+    child = {k: v for k, v in os.environ.items() if k != EXECUTOR_ENV}
+    if executor:
+        child[EXECUTOR_ENV] = executor[0]
     out = subprocess.run(
-        [*cmd, "-q", f"--junitxml={report}"], capture_output=True, text=True, timeout=900
+        [*cmd, "-q", f"--junitxml={report}"],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        env=child,
     )
     tail = (out.stdout + out.stderr)[-6000:]
     assert out.returncode == 0, tail

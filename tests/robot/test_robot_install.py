@@ -13,12 +13,15 @@ anywhere else it skips. Step by step:
 3. its install tree holds the ``aisra_node`` executable, the launch file, the parameter file,
    ``package.xml``, the ament index entry, and the ``ros_nodes`` and ``aisra`` (core) packages
    as they are in the repository, and nothing else: no simulator, demo, training, extraction,
-   benchmarks or test plumbing;
+   benchmarks or test plumbing; the installed launch file, loaded with stand-ins for ``launch``
+   and ``launch_ros`` (not on the package index), declares the documented arguments and points
+   at the installed parameter file and executable;
 4. the installed node, started as ``ros2 run aisra_ros aisra_node`` would (``source
    install/setup.bash``, then the executable, with the installed parameter file) on the
    committed torch-free model ``tests/fixtures/sector_model``, logs its ready line and, over DDS,
    answers each class's scene with that class's velocity, stops in the stop zone, takes a live
-   parameter, disengages on ``~/enable``, sends zeros from its watchdog, and a zero at shutdown.
+   parameter, disengages on ``~/enable``, sends zeros from its watchdog, and a zero at shutdown
+   (SIGINT or SIGTERM). ``AISRA_NODE_EXECUTOR=events`` runs all of it on rclpy's events executor.
 
 The test client (``harness.client``, from the source tree) runs in this process; the node runs
 from the install tree only.
@@ -31,19 +34,24 @@ import filecmp
 import importlib.metadata
 import importlib.util
 import os
+import re
 import shutil
+import signal
 import subprocess
 import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
+import yaml
 
 from aisra.artifact import MODEL_ONNX, sha256_file
 from aisra.labels import CLASS_NAMES
 from aisra.policy import OnnxPolicy
+from ros_nodes.interface import NODE_NAME
 
 REPO = Path(__file__).resolve().parents[2]
 SECTOR_MODEL = REPO / "tests" / "fixtures" / "sector_model"
@@ -252,15 +260,141 @@ def test_the_installed_node_imports_from_the_install_tree(install: Path, tmp_pat
     assert heavy == "[]"
 
 
+# -- 3b. the installed launch file ------------------------------------------------------------
+# ROS's `launch` and `launch_ros` are not on the package index, so `ros2 launch` cannot run in a
+# robot venv. The installed launch file is loaded with recording stand-ins for those two modules
+# only (nothing else is replaced), and what it asks `launch` to do is checked against the install
+# tree and the docs. Not tested here: that `launch` accepts those actions, substitutes the
+# arguments, finds the executable through the ament index and starts it (a robot's apt ROS does
+# that; tests/ros_nodes/test_node_packaging.py builds the real description where launch_ros is).
+
+
+class _Recorded:
+    """A stand-in for a `launch` class: keeps what it was built with."""
+
+    def __init__(self, *args: object, **kwargs: object) -> None:
+        self.args, self.kwargs = args, kwargs
+
+
+def _launch_stand_ins() -> dict[str, object]:
+    """sys.modules entries for the `launch` and `launch_ros` names the launch file imports."""
+    import types
+
+    classes = {
+        "launch": ["LaunchDescription"],
+        "launch.actions": ["DeclareLaunchArgument"],
+        "launch.substitutions": ["LaunchConfiguration"],
+        "launch_ros": [],
+        "launch_ros.actions": ["Node"],
+        "launch_ros.parameter_descriptions": ["ParameterValue"],
+    }
+    modules: dict[str, object] = {}
+    for name, members in classes.items():
+        module = types.ModuleType(name)
+        for member in members:
+            setattr(module, member, type(member, (_Recorded,), {}))
+        modules[name] = module
+    return modules
+
+
+@pytest.fixture(scope="module")
+def installed_launch(install: Path) -> tuple[Any, list[Any]]:
+    """The INSTALLED launch file as a module, and its launch description's entities."""
+    path = install / PACKAGE / "share" / PACKAGE / "launch" / "aisra.launch.py"
+    with pytest.MonkeyPatch.context() as mp:
+        for name, module in _launch_stand_ins().items():
+            mp.setitem(sys.modules, name, module)
+        spec = importlib.util.spec_from_file_location("installed_aisra_launch", path)
+        assert spec is not None and spec.loader is not None
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        description = module.generate_launch_description()
+    assert type(description).__name__ == "LaunchDescription"
+    (entities,) = description.args
+    return module, list(entities)
+
+
+def _documented_arguments(module: Any) -> list[str]:
+    """The ``names`` of the launch file docstring's "Arguments:" sentence (not its asides)."""
+    rest = re.sub(r"\([^)]*\)", "", module.__doc__.split("Arguments:", 1)[1])
+    return re.findall(r"``(\w+)``", rest.split(".", 1)[0])
+
+
+def _node_md_arguments() -> list[str]:
+    """The arguments docs/node.md says the launch file takes."""
+    text = (REPO / "docs" / "node.md").read_text(encoding="utf-8")
+    rest = re.sub(r"\([^)]*\)", "", text.split("The launch file takes ", 1)[1])
+    return re.findall(r"`(\w+)`", rest.split(".", 1)[0])
+
+
+def test_the_installed_launch_file_declares_the_documented_arguments(
+    install: Path, installed_launch: tuple[Any, list[Any]]
+) -> None:
+    module, entities = installed_launch
+    declared = {
+        e.args[0]: e.kwargs["default_value"]
+        for e in entities
+        if type(e).__name__ == "DeclareLaunchArgument"
+    }
+    assert list(declared) == _documented_arguments(module)
+    assert set(declared) == set(_node_md_arguments())
+    share = install / PACKAGE / "share" / PACKAGE
+    # params_file: the installed parameter file, found from the installed launch file's place.
+    assert Path(declared["params_file"]) == share / "config" / "aisra.yaml"
+    assert Path(declared["params_file"]).is_file()
+    params = yaml.safe_load((share / "config" / "aisra.yaml").read_text())["/**"]["ros__parameters"]
+    # The other defaults leave the node as the parameter file and ROS have it.
+    assert declared["model_dir"] == params["model_dir"] == ""
+    assert declared["use_stamped"] == str(params["use_stamped"]).lower()
+    assert (declared["scan_topic"], declared["cmd_vel_topic"]) == ("scan", "cmd_vel")
+    assert (declared["namespace"], declared["use_sim_time"]) == ("", "false")
+
+
+def test_the_installed_launch_file_starts_the_installed_executable(
+    install: Path, installed_launch: tuple[Any, list[Any]]
+) -> None:
+    _, entities = installed_launch
+    (node,) = [e for e in entities if type(e).__name__ == "Node"]
+
+    def conf(e: Any) -> str:
+        assert type(e).__name__ == "LaunchConfiguration", e
+        return str(e.args[0])
+
+    kw = node.kwargs
+    assert (kw["package"], kw["executable"], kw["name"]) == (PACKAGE, "aisra_node", NODE_NAME)
+    prefix = install / PACKAGE
+    assert os.access(prefix / "lib" / kw["package"] / kw["executable"], os.X_OK)
+    entry_points = prefix / SITE / f"{PACKAGE}-0.1.0-py{PY}.egg-info" / "entry_points.txt"
+    assert f"{kw['executable']} = ros_nodes.aisra_node:main" in entry_points.read_text()
+    assert conf(kw["namespace"]) == "namespace"
+    assert [(src, conf(dst)) for src, dst in kw["remappings"]] == [
+        ("scan", "scan_topic"),
+        ("cmd_vel", "cmd_vel_topic"),
+    ]
+    file_arg, overrides = kw["parameters"]
+    assert conf(file_arg) == "params_file"  # the file first: the launch arguments win over it
+    installed = yaml.safe_load((prefix / "share" / PACKAGE / "config" / "aisra.yaml").read_text())
+    known = set(installed["/**"]["ros__parameters"]) | {"use_sim_time"}  # rclpy declares that
+    assert set(overrides) <= known, set(overrides) - known
+    assert conf(overrides["model_dir"]) == "model_dir"
+    for flag in ("use_stamped", "use_sim_time"):  # typed, so "true" reaches the node as a bool
+        value = overrides[flag]
+        assert type(value).__name__ == "ParameterValue" and value.kwargs == {"value_type": bool}
+        assert conf(value.args[0]) == flag
+
+
 # -- 4. the installed node, driven over DDS ---------------------------------------------------
 
 # Imported here: the test plumbing needs rclpy (in a robot venv: that distribution's).
 pytest.importorskip("rclpy")
 from harness.client import ScanClient  # noqa: E402
-from harness.process import NodeProcess, default_domain_id  # noqa: E402
+from harness.process import EXECUTOR_ENV, NodeProcess, default_domain_id  # noqa: E402
 from harness.synthetic import canonical_geometry, class_ranges  # noqa: E402
 
 G360 = canonical_geometry(360)
+# The rclpy executor the node spins: NodeProcess passes $AISRA_NODE_EXECUTOR on as its
+# `executor` parameter (AISRA_NODE_EXECUTOR=events scripts/robot_env.py test ...).
+EXECUTOR = os.environ.get(EXECUTOR_ENV, "single")
 
 
 def installed_node(
@@ -310,6 +444,7 @@ def test_ready_line_names_the_model(node: NodeProcess) -> None:
         "providers CPUExecutionProvider",
         "/scan -> /cmd_vel (Twist)",
         "watchdog 0.5 s",
+        f"executor {EXECUTOR};",
     ):
         assert part in line, part
     assert line.endswith("enabled")
@@ -384,7 +519,8 @@ def test_the_watchdog_stops_the_robot_when_scans_stop(
     node.wait_for_line("scans resumed", TIMEOUT, start=mark)
 
 
-def test_shutdown_publishes_a_zero_velocity(install: Path, tmp_path: Path) -> None:
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_shutdown_publishes_a_zero_velocity(install: Path, tmp_path: Path, signum: int) -> None:
     # A long watchdog timeout: the zero must be the shutdown's, not the watchdog's. Another
     # domain than the module's node, which would answer the scan too.
     domain = 1 + (default_domain_id() + 50) % 100
@@ -393,7 +529,9 @@ def test_shutdown_publishes_a_zero_velocity(install: Path, tmp_path: Path) -> No
         client.wait_connected()
         moving = client.request(scene("forward"), G360, timeout=TIMEOUT)
         assert moving.command.linear > 0
-        assert node.stop() == 0
+        assert node.proc is not None
+        node.proc.send_signal(signum)  # Ctrl-C, or a service manager stopping it
+        assert node.wait_exit(TIMEOUT) == 0
         last = client.wait_for(
             lambda: next(
                 (c for c in client.commands if c.received_ns > moving.command.received_ns), None

@@ -1,7 +1,8 @@
 """The node over real DDS learning from the person's corrections: teleop commands are forwarded
 on cmd_vel (clamped), each scan they drive updates the ESN readout after the command is
 published, and the same scans seen again afterwards give the corrected class; ~/save writes a
-model that plain onnxruntime runs to the same class; ~/revert restores the exported readout."""
+model that plain onnxruntime runs to the same class; ~/revert restores the exported readout.
+An MLP (the node tests' trained model, last hidden layer as features) adapts the same way."""
 
 from __future__ import annotations
 
@@ -26,7 +27,7 @@ from harness.client import ScanClient  # noqa: E402
 from harness.memory_model import BEAMS, train_memory_model  # noqa: E402
 from harness.memory_task import cue_scan  # noqa: E402
 from harness.process import NodeProcess  # noqa: E402
-from harness.synthetic import canonical_geometry  # noqa: E402
+from harness.synthetic import canonical_geometry, class_ranges  # noqa: E402
 
 G = canonical_geometry(BEAMS)
 HOLD = cue_scan(BEAMS, 0, np.random.default_rng(9), 0.0)
@@ -92,6 +93,61 @@ def diagnostics(client: ScanClient) -> dict[str, str]:
     client.wait_for(lambda: client.diagnostics or None, TIMEOUT, "diagnostics")
     client.spin(0.5)
     return dict(client.diagnostics[-1])
+
+
+def test_an_mlp_model_adapts_over_dds(
+    synthetic_model: Path, tmp_path_factory: pytest.TempPathFactory
+) -> None:
+    """The same loop with the trained MLP: its last hidden layer is the features. First in the
+    module, so that its node runs before the module's ESN node starts (one node per domain)."""
+    meta = json.loads((synthetic_model / "model.json").read_text())
+    assert meta["kind"] == "mlp" and meta["training"]["readout"]["features"] == "features"
+    geometry = canonical_geometry(meta["beams"])
+    scene = class_ranges("forward_left", geometry, np.random.default_rng(4))
+    save = tmp_path_factory.mktemp("mlp-saved") / "adapted"
+    params = {
+        "model_dir": synthetic_model,
+        "scan_timeout": 5.0,
+        "adapt": True,
+        "adapt_forgetting": 1.0,
+        "teleop_timeout": 2.0,  # generous: a loaded machine may delay a scan past 0.6 s
+        "adapt_save_dir": str(save),
+        "diagnostics_period": 0.2,
+        "use_stamped": True,
+        "stop_distance": 0.0,
+    }
+    log_dir = tmp_path_factory.mktemp("ros-log-mlp")
+    with NodeProcess(params=params, log_dir=log_dir) as n, ScanClient(stamped=True) as c:
+        c.wait_connected()
+        n.wait_ready()
+        c.set_enabled(True)
+
+        def predicted() -> str:
+            reply = c.request(scene, geometry, timeout=TIMEOUT)
+            return c.prediction_for(reply.stamp_ns, TIMEOUT).class_name
+
+        before = [predicted() for _ in range(3)][-1]
+        target = next(k for k in ("right", "left") if k != before)
+        lin, ang = meta["velocities"][target]
+        teleop = c.node.create_publisher(Twist, "teleop_cmd_vel", 10)
+        c.wait_for(lambda: teleop.get_subscription_count() or None, TIMEOUT, "teleop sub")
+        for _ in range(20):
+            t = Twist()
+            t.linear.x, t.angular.z = float(lin), float(ang)
+            teleop.publish(t)
+            c.spin(0.05)
+            reply = c.request(scene, geometry, timeout=TIMEOUT)
+            assert (reply.command.linear, reply.command.angular) == pytest.approx((lin, ang))
+        diag = diagnostics(c)
+        assert diag["adaptable"] == "true" and int(diag["adapt_updates"]) >= 20
+        assert f"{target}:" in diag["adapt_corrections"]
+        time.sleep(2.0 + 0.3)
+        assert [predicted() for _ in range(3)][-1] == target
+        saved = call(c, Trigger, "save", Trigger.Request())
+        assert saved.success  # type: ignore[attr-defined]
+        plain = OnnxPolicy(save)
+        probs = plain.predict_proba(plain.preprocess(scene, geometry).ranges)[0]
+        assert plain.classes[int(probs.argmax())] == target
 
 
 def test_teleop_is_forwarded_and_corrections_change_the_class(

@@ -51,6 +51,7 @@ def test_settings_are_read_and_checked() -> None:
         ({"scan_timeout": 0.0}, {}, "scan_timeout"),
         ({"smoothing": 0}, {}, "smoothing"),
         ({"low_confidence": "drift"}, {}, "low_confidence"),
+        ({"executor": "multi"}, {}, "executor must be one of single, events, not 'multi'"),
         ({"max_angular": float("nan")}, {}, "max_angular"),
         ({}, {"sideways": [0.1, 0.0]}, "velocities.sideways"),
         ({}, {"left": [0.1]}, "velocities.left"),

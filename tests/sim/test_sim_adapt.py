@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from aisra.policy import OnnxPolicy
+from harness.sector_model import sector_beams, write_sector_model
+from harness.synthetic import LDS01
 from sim.adapt import GatedAdaptDriver, TakeoverRule, run_adapt
-from sim.driver import ScriptedDriver
+from sim.cli import main
+from sim.driver import Command, ScriptedDriver
 from sim.engine import Simulator
 from sim.world import get_world
 
@@ -63,3 +67,91 @@ def test_run_adapt_reports_and_saves_loadable_models(esn: Path, tmp_path: Path) 
     assert prov["forgetting"] == 0.99 and prov["simulated"] is True
     assert prov["updates"] == lam["updates"]
     assert np.isfinite(saved.step_proba(np.full(saved.meta.beams, 2.0, np.float32))).all()
+
+    # adapt-plot: several results (here one, twice) → one PNG; a file that is not one → exit 2.
+    (tmp_path / "adapt.json").write_text(json.dumps(result), encoding="utf-8")
+    png = tmp_path / "mean.png"
+    assert (
+        main(
+            [
+                "adapt-plot",
+                str(tmp_path / "adapt.json"),
+                str(tmp_path / "adapt.json"),
+                "-o",
+                str(png),
+            ]
+        )
+        == 0
+    )
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"model": "x"}', encoding="utf-8")
+    assert main(["adapt-plot", str(bad), "-o", str(tmp_path / "no.png")]) == 2
+    assert not (tmp_path / "no.png").exists()
+
+
+class Stub:
+    """A teacher that always commands ``command``."""
+
+    name = "stub"
+
+    def __init__(self, command: Command) -> None:
+        self.command = command
+
+    def reset(self) -> None:
+        pass
+
+    def decide(self, ranges: np.ndarray, geometry: object) -> Command:
+        return self.command
+
+
+@pytest.fixture(scope="module")
+def sector_mlp(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The hand-weighted MLP, adaptable: class k wins when its 25-beam sector is nearest."""
+    pytest.importorskip("onnx")
+    out = tmp_path_factory.mktemp("sector") / "model"
+    write_sector_model(out, features=True)
+    return out
+
+
+LEFT = Command("left", 0.0, 1.0)
+FORWARD = Command("forward", 0.15, 0.0)
+
+
+def first_takeover(driver: GatedAdaptDriver, ranges: np.ndarray, scans: int) -> int | None:
+    for i in range(scans):
+        driver.decide(ranges, LDS01)
+        if driver.takeovers:
+            return i + 1
+    return None
+
+
+def test_the_outcome_rule_reacts_to_danger_and_stalls_not_to_disagreement(
+    sector_mlp: Path,
+) -> None:
+    open_scan = np.full(360, 2.5, np.float32)  # all sectors alike: class 0, forward, drives on
+    near = open_scan.copy()
+    near[[*range(355, 360), *range(0, 6)]] = 0.25  # straight ahead, outside every class sector
+    turn = open_scan.copy()
+    turn[sector_beams("left")] = 0.5  # the left sector nearest: the model turns on the spot
+
+    def driver(kind: str, teacher: Command = LEFT) -> GatedAdaptDriver:
+        return GatedAdaptDriver(sector_mlp, Stub(teacher), adapt=True, rule=TakeoverRule(kind=kind))
+
+    # The teacher disagrees all along: the old rule takes over after 3 scans, not the new one.
+    assert first_takeover(driver("disagree"), open_scan, 30) == 3
+    assert first_takeover(driver("outcome"), open_scan, 30) is None
+    # About to hit something (forward, 0.25 m ahead): at once.
+    assert first_takeover(driver("outcome"), near, 5) == 1
+    # Not driving forward for 20 scans (spinning on the spot): on the 20th.
+    assert first_takeover(driver("outcome"), turn, 40) == TakeoverRule().stall_scans
+    # It hands back once the teacher has driven forward for resolve_scans (after min_hold).
+    d = driver("outcome", FORWARD)
+    assert first_takeover(d, near, 1) == 1
+    for _ in range(4):  # scans 2–5: the 5th is min_hold and 5 forward in a row, handed back
+        assert d.decide(near, LDS01).teacher is not None
+    assert d.decide(open_scan, LDS01).teacher is None and len(d.takeovers) == 1
+    # The teacher's scans were corrections of the MLP's readout (its last layer's input).
+    assert d.policy.rls.updates == 5 and d.policy.corrections["forward"] == 5
+    with pytest.raises(ValueError, match="rule must be one of"):
+        TakeoverRule(kind="sometimes")

@@ -12,7 +12,7 @@ import pytest
 
 from data_tools.bagwrite import BagWriter
 from sim.cli import main
-from sim.dropout import DropoutModel, DropoutProcess, draw_masks
+from sim.dropout import DropoutModel, DropoutProcess, dark_grid, draw_masks
 from sim.engine import SimConfig, Simulator
 from sim.laser import Laser, LaserConfig
 from sim.profile import (
@@ -385,3 +385,95 @@ def test_suite_takes_a_profile(tmp_path: Path, capsys: pytest.CaptureFixture) ->
     assert main([*base, "--laser-profile", "lds01", "-o", str(tmp_path / "s")]) == 0
     report = json.loads((tmp_path / "s" / "suite.json").read_text())
     assert report["sim"]["laser"]["dropout_model"]["name"] == "lds01"
+
+
+def test_glancing_surfaces_return_nothing_beyond_the_angle() -> None:
+    # One wall within range: the bottom one, its face at y = 0.05 m, 0.5 m below the laser (the
+    # others are 4.95 m or more away, beyond 3.5 m). Beam θ hits it at 0.5 / |sin θ| with an
+    # incidence angle φ to its normal, cos φ = |sin θ|.
+    grid = np.zeros((200, 200), dtype=bool)
+    grid[0, :] = grid[-1, :] = grid[:, 0] = grid[:, -1] = True
+    world = World("wall", grid, 0.05)
+    theta = np.radians(np.arange(360.0))
+    cos_phi = np.abs(np.sin(theta))
+    on_wall = (np.sin(theta) < 0) & (0.5 / np.maximum(cos_phi, 1e-9) <= 3.5)
+    steep = on_wall & (cos_phi > math.cos(math.radians(59)))  # φ < 59°: returns
+    glancing = on_wall & (cos_phi < math.cos(math.radians(61)))  # φ > 61°: nothing
+    model = DropoutModel(name="g", glancing_deg=60.0, glancing_share=1.0)
+    laser = Laser(world, apply_profile(LaserConfig(noise_std=0.0, dropout=0.0), _profile(model)))
+    true = laser.cast(5.0, 0.55, 0.0)
+    np.testing.assert_allclose(true[on_wall], 0.5 / cos_phi[on_wall], atol=1e-9)
+    assert np.isinf(true[~on_wall]).all()
+    scan = laser.scan(5.0, 0.55, 0.0, np.random.default_rng(0))
+    assert steep.sum() > 100 and glancing.sum() > 30
+    np.testing.assert_allclose(scan[steep], true[steep], rtol=1e-6)
+    assert (scan[glancing] == 0.0).all()
+    # Turned by 90°, the same beams by bearing relative to the wall behave the same.
+    turned = laser.scan(5.0, 0.55, math.pi / 2, np.random.default_rng(0))
+    assert (turned[np.roll(steep, -90)] > 0).all()
+    assert (turned[np.roll(glancing, -90)] == 0).all()
+    # A share: each glancing return is lost with that probability, no steep one ever.
+    half = DropoutModel(name="h", glancing_deg=60.0, glancing_share=0.5)
+    laser = Laser(world, apply_profile(LaserConfig(noise_std=0.0, dropout=0.0), _profile(half)))
+    rng = np.random.default_rng(1)
+    scans = np.stack([laser.scan(5.0, 0.55, 0.0, rng) for _ in range(100)])
+    assert (scans[:, steep] > 0).all()
+    assert float((scans[:, glancing] == 0).mean()) == pytest.approx(0.5, abs=0.05)
+
+
+def test_glancing_round_trip_and_bad_values(tmp_path: Path) -> None:
+    src = tmp_path / "g.yaml"
+    src.write_text(
+        "format: aisra-laser-profile/1\nname: g\nmodel:\n"
+        "  glancing: {angle_deg: 72.5, share: 0.4}\n  dead_sectors_deg: [[10, 20]]\n"
+    )
+    p = load_profile(src)
+    assert p.model.glancing_deg == 72.5 and p.model.glancing_share == 0.4
+    assert not p.model.is_clean
+    again = load_profile(save_profile(p, tmp_path / "again.yaml"))
+    assert again == p
+    assert "glancing: {angle_deg: 72.5, share: 0.4}" in dump_profile(again)
+    assert load_profile("lds01").model.glancing_share == 0.0  # off unless a profile says so
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("format: aisra-laser-profile/1\nname: b\nmodel: {glancing: {angle_deg: 120}}\n")
+    with pytest.raises(Exception, match=r"model.glancing.angle_deg must be in \[0, 90\]"):
+        load_profile(bad)
+
+
+def test_collisions_with_dark_surfaces_are_counted_apart() -> None:
+    """A robot driving straight hits a wall: a dark one (the profile's dark tiles) counts as a
+    dark collision, a plain one does not; the laser's dark tiles decide which."""
+    from sim.driver import Command
+    from sim.engine import Pose
+
+    class Forward:
+        name = "forward"
+
+        def reset(self) -> None:
+            pass
+
+        def decide(self, ranges: np.ndarray, geometry: object) -> Command:
+            return Command("forward", 0.2, 0.0)
+
+    room = square_room()  # 4 × 4 m, walls one cell thick
+    counts = {}
+    for share in (0.0, 1.0):
+        model = DropoutModel(name="d", dark_share=share, dark_range_m=0.5)
+        cfg = SimConfig(laser=apply_profile(LaserConfig(), _profile(model)), stuck_seconds=0)
+        sim = Simulator(room, cfg, seed=0)
+        sim.pose = Pose(2.0, 2.0, 0.0)
+        ep = sim.run(Forward(), 20.0)
+        assert ep.collisions >= 1
+        counts[share] = (ep.collisions, ep.dark_collisions, ep.score()["dark_collisions"])
+    assert counts[0.0][1] == 0 and counts[0.0][2] == 0
+    assert counts[1.0][1] == counts[1.0][0] == counts[1.0][2]
+    # half the tiles dark: the flag follows the tile that was touched
+    model = DropoutModel(name="d", dark_share=0.5, dark_range_m=0.5, dark_seed=3)
+    laser = Laser(room, apply_profile(LaserConfig(), _profile(model)))
+    dark = dark_grid(room.occupied, room.resolution, model)
+    ys = np.arange(0.3, 3.7, 0.05)
+    touched = [laser.dark_within(3.85, y, 0.105) for y in ys]  # against the east wall
+    reach = math.sqrt(0.105**2 - 0.1**2)  # the disc reaches the wall's face (x 3.95) this far
+    rows = [(math.floor((y - reach) / 0.05), math.floor((y + reach) / 0.05)) for y in ys]
+    want = [bool(dark[lo : hi + 1, -1].any()) for lo, hi in rows]
+    assert touched == want and any(touched) and not all(touched)

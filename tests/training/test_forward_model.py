@@ -14,12 +14,14 @@ from aisra.policy import OnnxPolicy
 from sim.forward_eval import simulate
 from training.forward_model import (
     ESNForward,
+    MLPForward,
     block_split,
     evaluate,
     export,
     from_bag,
     plot_errors,
     rollouts,
+    rotation_agreement,
 )
 
 pytest.importorskip("torch")
@@ -53,6 +55,42 @@ def test_learned_model_beats_copy_on_held_out_simulated_driving(sim_split, fitte
         assert res["esn"][h]["mean_m"] < res["copy"][h]["mean_m"], h
     # the geometric baseline is the one to beat (and, on this data, it is not beaten)
     assert res["rigid"]["1"]["median_m"] < res["copy"]["1"]["median_m"]
+
+
+def test_rls_readout_is_the_online_least_squares_and_beats_copy(sim_split) -> None:
+    train, test = sim_split
+    train = train.take(np.arange(len(train)) < 1000)  # RLS is one sample at a time: keep it small
+    # never forgetting, on-line RLS reaches the ridge solution (up to the bias, which RLS's
+    # prior also penalises): the same predictions to within millimetres
+    ridge = ESNForward(units=60, seed=2).fit([train])
+    rls = ESNForward(units=60, seed=2, readout="rls", forgetting=1.0).fit([train])
+    x = ridge.states(test)[:200]
+    s, c = test.scans[:200], test.commands[:200]
+    assert np.abs(ridge.readout(x, s, c) - rls.readout(x, s, c)).max() < 0.01
+    forgetful = ESNForward(units=60, seed=2, readout="rls", forgetting=0.999).fit([train])
+    assert not np.allclose(forgetful.W_out_, rls.W_out_, atol=1e-4)
+    res = evaluate([test], {"rls": forgetful}, horizons=(1, 5))
+    for h in ("1", "5"):
+        assert res["rls"][h]["median_m"] < res["copy"][h]["median_m"], h
+
+
+def test_small_network_beats_copy_and_is_compared_with_rigid(sim_split) -> None:
+    train, test = sim_split
+    mlp = MLPForward(hidden=(64,), epochs=15, base_kind="copy", target_clip=0.3).fit([train])
+    hybrid = MLPForward(hidden=(64,), epochs=15).fit([train])
+    res = evaluate([test], {"mlp": mlp, "mlp+rigid": hybrid}, horizons=(1, 5))
+    for h in ("1", "5"):
+        assert res["mlp"][h]["median_m"] < res["copy"][h]["median_m"], h
+    # on the rigid base it stays near the geometry (it learns a clipped correction)
+    assert res["mlp+rigid"]["1"]["median_m"] < res["copy"]["1"]["median_m"]
+    assert abs(res["mlp+rigid"]["1"]["median_m"] - res["rigid"]["1"]["median_m"]) < 0.01
+    # stateless: a rollout's step 2 is the network on its own step-1 prediction
+    pred, t0 = rollouts(mlp, test, 2)
+    k = 5
+    none = np.zeros((1, 0))
+    s1 = mlp.readout(none, test.scans[t0[k] : t0[k] + 1], test.commands[t0[k] : t0[k] + 1])
+    s2 = mlp.readout(none, s1, test.commands[t0[k] + 1 : t0[k] + 2])
+    np.testing.assert_allclose(pred[1, k], s2[0])
 
 
 def test_rollouts_feed_back_their_own_predictions(sim_split, fitted) -> None:
@@ -92,6 +130,19 @@ def test_export_parity_over_fed_back_sequences(tmp_path: Path, sim_split, base: 
     b = runner.step(s, *c)
     runner.reset()
     assert np.array_equal(runner.step(s, *c), a) and not np.array_equal(a, b)
+
+
+def test_rotation_agreement_tells_a_motion_source_that_does_not_turn_the_laser(
+    sim_split,
+) -> None:
+    _, test = sim_split
+    good = rotation_agreement(test)
+    assert good["correlation"] > 0.9 and 0.8 < good["slope"] < 1.2
+    # the same scans with the commands of other moments: no agreement
+    shuffled = test.take(np.ones(len(test), dtype=bool))
+    shuffled.commands = np.random.default_rng(0).permutation(test.commands)
+    bad = rotation_agreement(shuffled)
+    assert abs(bad["correlation"]) < 0.3 and abs(bad["slope"]) < 0.3
 
 
 def test_error_plot_is_written(tmp_path: Path, sim_split) -> None:

@@ -1,0 +1,161 @@
+"""A clearance check along the commanded motion, over valid returns now and a moment ago.
+
+The stop zone (:mod:`aisra.control`) looks only at the valid returns within ``stop_half_angle``
+of straight ahead in the current scan. Under a real low-cost laser (issue 17: two thirds of the
+returns invalid, in holes that persist) the robot's collisions are mostly not with what is
+straight ahead: it drives forward or curves past a corner or along a wall 40–90° off its heading,
+and in the last scan before contact the obstacle's beams are invalid (the surface is nearer than
+``range_min``, or in a hole) although they returned a scan or two before. The scripted teacher
+(``sim.driver``) survives the same laser because it checks a corridor as wide as the robot along
+each heading, so any beam that still returns from an obstacle blocks the way.
+
+:class:`Clearance` does that for the command about to be sent:
+
+- the points of the scan's valid returns (in the base frame, :func:`aisra.mounting.base_points`)
+  within reach of the check are kept for ``clearance_memory`` seconds, each scan moved into the
+  new robot frame by the previous command's motion over the scan period
+  (:func:`aisra.forward.motion_over`, the rigid-motion predictor's kinematics);
+- before a command with forward motion goes out, the footprint (a disc of radius
+  ``clearance_half_width``) is swept along the command's arc for ``clearance_distance`` metres of
+  travel (a few poses); if any current or remembered point comes within the disc at a pose of the
+  sweep and nearer than it is now (the motion approaches it), forward motion is suppressed
+  (linear 0, turning kept), reason :data:`CLEARANCE`; a command that does not turn then turns
+  in place at ``clearance_turn`` rad/s away from the points that block (0: it stands, as the
+  stop zone leaves it). Turning in place never moves the disc onto anything.
+
+``clearance_distance`` 0 (the default) turns the check off; the other defaults (0.125 m, 0.4 s,
+1 rad/s) are the setting measured with ``clearance_distance`` 0.1 in docs/sim.md ("Policies under
+the real-profile laser"), where it removed the collisions under the fitted LDS-01 profile. The
+scan period comes from the scan stamps when the caller gives them, else
+:data:`DEFAULT_SCAN_PERIOD` (the LDS-01's 5 Hz); a stamp jump longer than the memory clears it,
+as does :meth:`Clearance.reset` (watchdog, re-enable). Per scan it costs some 10–20 µs (numpy
+over the few dozen points within reach).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+
+from aisra.errors import AisraError
+from aisra.forward import motion_over
+from aisra.mounting import base_points
+from aisra.scan import ScanGeometry, valid_returns
+
+CLEARANCE = "clearance"  # a Decision's reason
+DEFAULT_CLEARANCE_DISTANCE = 0.0  # m of travel checked ahead (0: off)
+DEFAULT_CLEARANCE_HALF_WIDTH = 0.125  # m: the Burger's 0.105 m footprint + 0.02 m
+DEFAULT_CLEARANCE_MEMORY = 0.4  # s a valid return is remembered (0: the current scan only)
+DEFAULT_CLEARANCE_TURN = 1.0  # rad/s turning away when a straight command is blocked (0: stand)
+DEFAULT_SCAN_PERIOD = 0.2  # s between scans when the caller gives no stamps (LDS-01, 5 Hz)
+SWEEP_POSES = 4  # poses along the commanded arc, besides the current one
+MAX_MEMORY = 2.0  # s; longer would trust dead reckoning from commands too far
+
+
+def check_clearance(
+    distance: object, half_width: object, memory: object, turn: object = 0.0
+) -> None:
+    """Raise :class:`AisraError` naming the first clearance setting that cannot be used."""
+    for name, v, high in (
+        ("clearance_distance", distance, 1.0),
+        ("clearance_half_width", half_width, 0.5),
+        ("clearance_memory", memory, MAX_MEMORY),
+        ("clearance_turn", turn, 10.0),
+    ):
+        ok = isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+        if not ok or not 0.0 <= float(v) <= high:  # type: ignore[arg-type]
+            raise AisraError(f"{name} must be a number in [0, {high:g}], got {v!r}")
+
+
+class Clearance:
+    """Recent valid returns near the robot (base frame) and the sweep check over them."""
+
+    def __init__(self) -> None:
+        self._x = np.zeros(0, dtype=np.float64)
+        self._y = np.zeros(0, dtype=np.float64)
+        self._age = np.zeros(0, dtype=np.float64)
+        self._stamp: float | None = None
+        self.side = 1.0  # +1: the last points that blocked were to the right (turn left)
+
+    def __len__(self) -> int:
+        return int(self._x.size)
+
+    def reset(self) -> None:
+        self._x = self._y = self._age = np.zeros(0, dtype=np.float64)
+        self._stamp = None
+
+    def update(
+        self,
+        ranges: npt.NDArray[np.float32],
+        geometry: ScanGeometry,
+        last: tuple[float, float],
+        stamp: float | None,
+        reach: float,
+        memory: float,
+    ) -> None:
+        """Move the remembered points by ``last`` (the command sent after the previous scan)
+        over the period since it, forget those older than ``memory``, and add this scan's valid
+        returns within ``reach`` of the base origin."""
+        period = DEFAULT_SCAN_PERIOD
+        if stamp is not None:
+            prev, self._stamp = self._stamp, stamp
+            period = math.nan if prev is None else stamp - prev
+        if memory > 0.0 and self._x.size:
+            if not 0.0 <= period <= memory:  # a stamp jump (or none before): start afresh
+                self._x = self._y = self._age = np.zeros(0, dtype=np.float64)
+            else:
+                v, w = (np.asarray(x, dtype=np.float64) for x in last)
+                dx, dy, dth = (float(d) for d in motion_over(v, w, period))
+                c, s = math.cos(dth), math.sin(dth)
+                px, py = self._x - dx, self._y - dy
+                age = self._age + period
+                keep = age <= memory + 1e-9
+                self._x = (c * px + s * py)[keep]
+                self._y = (-s * px + c * py)[keep]
+                self._age = age[keep]
+        bx, by = base_points(ranges, geometry)
+        near = valid_returns(ranges, geometry)
+        near &= bx * bx + by * by <= reach * reach
+        x, y = bx[near].astype(np.float64), by[near].astype(np.float64)
+        if memory > 0.0:
+            self._x = np.concatenate((self._x, x))
+            self._y = np.concatenate((self._y, y))
+            self._age = np.concatenate((self._age, np.zeros(x.size)))
+        else:
+            self._x, self._y, self._age = x, y, np.zeros(x.size)
+
+    def blocked(self, linear: float, angular: float, distance: float, half_width: float) -> bool:
+        """Whether sweeping a disc of ``half_width`` along the arc of ``(linear, angular)`` for
+        ``distance`` m of travel brings any point within the disc, nearer than it is now."""
+        if linear <= 0.0 or distance <= 0.0 or not self._x.size:
+            return False
+        # the motion over time t at (v, w) is the motion over 1 s at (v·t, w·t)
+        t = np.arange(1, SWEEP_POSES + 1, dtype=np.float64) * (distance / SWEEP_POSES / linear)
+        dx, dy, _ = motion_over(linear * t, angular * t, 1.0)
+        d2 = (self._x[None, :] - dx[:, None]) ** 2 + (self._y[None, :] - dy[:, None]) ** 2
+        now = self._x * self._x + self._y * self._y
+        hits = ((d2 < half_width * half_width) & (d2 < now[None, :])).any(axis=0)
+        if not hits.any():
+            return False
+        self.side = -1.0 if float(self._y[hits].sum()) > 0.0 else 1.0
+        return True
+
+
+def reach_of(distance: float, half_width: float) -> float:
+    """How far from the base origin a point can matter to the sweep (m)."""
+    return distance + half_width + 0.05
+
+
+__all__ = [
+    "CLEARANCE",
+    "DEFAULT_CLEARANCE_DISTANCE",
+    "DEFAULT_CLEARANCE_HALF_WIDTH",
+    "DEFAULT_CLEARANCE_MEMORY",
+    "DEFAULT_CLEARANCE_TURN",
+    "DEFAULT_SCAN_PERIOD",
+    "Clearance",
+    "check_clearance",
+    "reach_of",
+]

@@ -1,0 +1,188 @@
+"""aisra.clearance: the sweep along the commanded motion, alone and through the Controller.
+
+Hand-worked, on the committed fixture model (see tests/aisra/test_control.py): the scene is
+``forward``'s (its obstacle at 20°, 0.8 m; a wall at 2.5 m), so the model predicts ``forward`` =
+(0.15 m/s, 0 rad/s) whatever one beam in a gap between the class sectors shows (beam 45° lies
+between forward's 8°…32° and backward's 48°…72°, beam 120° between left's and right's).
+
+One return at 45°, 0.15 m is the point (0.106, 0.106): outside the stop sector (±30°), 0.15 m
+from the base origin now, 0.106 m from it after 0.10 m of straight travel: inside the 0.125 m
+disc, so the sweep (0.10 m, half-width 0.125 m) blocks forward motion. The same return at 120°
+(behind the robot's side) is not approached and does not block.
+"""
+
+from __future__ import annotations
+
+import math
+import timeit
+
+import numpy as np
+import numpy.typing as npt
+import pytest
+
+from aisra.clearance import CLEARANCE, Clearance, check_clearance
+from aisra.control import ControlConfig, Controller
+from aisra.errors import AisraError
+from aisra.policy import OnnxPolicy
+from harness.synthetic import canonical_geometry, class_ranges
+
+G360 = canonical_geometry(360)
+# the sweep alone: no memory, no turning away
+ON = ControlConfig(clearance_distance=0.10, clearance_memory=0.0, clearance_turn=0.0)
+REMEMBER = ControlConfig(clearance_distance=0.10, clearance_memory=0.3, clearance_turn=0.0)
+
+
+def forward_scene(**beams: float) -> npt.NDArray[np.float32]:
+    """``forward``'s scene with the beams named ``b<degree>`` set to a range (0.0: invalid)."""
+    r = class_ranges("forward", G360, np.random.default_rng(5))
+    for name, value in beams.items():
+        r[int(name[1:])] = value
+    return r
+
+
+def test_off_is_todays_behaviour(policy: OnnxPolicy) -> None:
+    c = Controller(policy)
+    # off by default; the rest is the measured setting, which clearance_distance 0.1 turns on
+    assert (c.config.clearance_distance, c.config.clearance_half_width) == (0.0, 0.125)
+    assert (c.config.clearance_memory, c.config.clearance_turn) == (0.4, 1.0)
+    d = c.step(forward_scene(b45=0.15), G360)
+    assert (d.class_name, d.reason) == ("forward", "")
+    assert (d.linear, d.angular) == pytest.approx((0.15, 0.0))
+    assert d.nearest_front == pytest.approx(0.8, abs=0.1)  # the stop zone does not see 45°
+
+
+def test_one_beam_in_the_corridor_blocks_forward_motion(policy: OnnxPolicy) -> None:
+    c = Controller(policy, ON)
+    d = c.step(forward_scene(b45=0.15), G360)
+    assert (d.class_name, d.reason) == ("forward", CLEARANCE)
+    assert (d.linear, d.angular) == (0.0, 0.0)
+    assert c.stats.clearance == 1 and c.stats.stop_zone == 0
+    # two beams side by side: the same
+    assert c.step(forward_scene(b44=0.15, b45=0.15), G360).reason == CLEARANCE
+
+
+def test_clearance_turn_turns_away_from_what_blocks(policy: OnnxPolicy) -> None:
+    c = Controller(policy, ControlConfig(clearance_distance=0.10, clearance_memory=0.0))
+    d = c.step(forward_scene(b45=0.15), G360)  # the point is on the left: turn right
+    assert (d.reason, d.linear, d.angular) == (CLEARANCE, 0.0, -1.0)
+    d = c.step(forward_scene(b315=0.15), G360)  # on the right: turn left
+    assert (d.reason, d.linear, d.angular) == (CLEARANCE, 0.0, 1.0)
+    assert c.step(forward_scene(), G360).angular == 0.0  # nothing in the way: as predicted
+    capped = Controller(policy, ControlConfig(clearance_distance=0.1, clearance_turn=5.0))
+    assert capped.step(forward_scene(b45=0.15), G360).angular == -2.84  # at most max_angular
+
+
+def test_what_the_motion_does_not_approach_does_not_block(policy: OnnxPolicy) -> None:
+    c = Controller(policy, ON)
+    assert c.step(forward_scene(b120=0.15), G360).linear == pytest.approx(0.15)  # behind the side
+    assert c.step(forward_scene(b45=0.30), G360).linear == pytest.approx(0.15)  # too far to reach
+    assert c.step(forward_scene(b90=0.20), G360).linear == pytest.approx(0.15)  # beside, 0.20 m
+    assert c.step(forward_scene(b45=0.15), G360).linear == 0.0
+    assert c.step(forward_scene(b45=0.0), G360).linear == pytest.approx(0.15)  # no memory: gone
+
+
+def test_a_return_seen_last_scan_and_invalid_now_is_remembered(policy: OnnxPolicy) -> None:
+    c = Controller(policy, REMEMBER)
+    stamps = iter(np.arange(10) * 0.2)
+    assert c.step(forward_scene(b45=0.15), G360, next(stamps)).reason == CLEARANCE
+    # the beam returns nothing now; the robot did not move (linear 0): still blocked
+    assert c.step(forward_scene(b45=0.0), G360, next(stamps)).reason == CLEARANCE
+    # 0.4 s after it was seen (memory 0.3 s) it is forgotten
+    d = c.step(forward_scene(b45=0.0), G360, next(stamps))
+    assert (d.reason, d.linear) == ("", pytest.approx(0.15))
+    # the watchdog's stop forgets too
+    c.step(forward_scene(b45=0.15), G360, next(stamps))
+    c.stop()
+    assert c.step(forward_scene(b45=0.0), G360, next(stamps)).linear == pytest.approx(0.15)
+
+
+def test_reconfiguring_the_sweep_forgets_what_it_remembered(policy: OnnxPolicy) -> None:
+    c = Controller(policy, REMEMBER)
+    assert c.step(forward_scene(b45=0.15), G360).reason == CLEARANCE
+    c.reconfigure(ControlConfig())  # off
+    assert c.step(forward_scene(b45=0.15), G360).reason == ""
+    c.reconfigure(REMEMBER)  # on again: what was seen while it was off is not remembered
+    assert c.step(forward_scene(b45=0.0), G360).reason == ""
+
+
+def test_without_stamps_the_memory_counts_scan_periods(policy: OnnxPolicy) -> None:
+    c = Controller(policy, REMEMBER)  # 0.2 s a scan: a return is kept for one scan after it
+    reasons = [c.step(s, G360).reason for s in (forward_scene(b45=0.15), *[forward_scene()] * 2)]
+    assert reasons == [CLEARANCE, CLEARANCE, ""]
+
+
+def test_remembered_points_move_with_the_commands_sent() -> None:
+    """A return 0.30 m ahead: out of the sweep's reach (0.30 − 0.10 = 0.20 m > 0.125 m). After
+    0.2 s at 0.5 m/s it is 0.20 m ahead (0.10 m after the sweep: blocked); after turning 90° left
+    in place instead it is to the right and blocks nothing."""
+    ahead = np.zeros(360, dtype=np.float32)
+    ahead[0] = 0.30
+    blank = np.zeros(360, dtype=np.float32)
+    for last, blocked in (
+        ((0.0, 0.0), False),
+        ((0.5, 0.0), True),
+        ((0.0, math.pi / 2 / 0.2), False),
+    ):
+        m = Clearance()
+        m.update(ahead, G360, (0.0, 0.0), 0.0, reach=0.5, memory=0.5)
+        m.update(blank, G360, last, 0.2, reach=0.5, memory=0.5)
+        assert len(m) == 1
+        assert m.blocked(0.15, 0.0, 0.10, 0.125) is blocked
+    # a stamp jump longer than the memory clears it
+    m.update(ahead, G360, (0.0, 0.0), 5.0, reach=0.5, memory=0.5)
+    m.update(blank, G360, (0.0, 0.0), 6.0, reach=0.5, memory=0.5)
+    assert len(m) == 0
+
+
+def test_an_arc_is_swept_along_its_curve() -> None:
+    """A return at 60°, 0.22 m, i.e. (0.110, 0.191): straight ahead for 0.20 m passes 0.19 m
+    from it; curving left at (0.15 m/s, 1.5 rad/s: radius 0.10 m) for 0.20 m (2 rad) runs into
+    it (at 1.5 rad the centre is at (0.100, 0.093), 0.098 m from it)."""
+    side = np.zeros(360, dtype=np.float32)
+    side[60] = 0.22
+    m = Clearance()
+    m.update(side, G360, (0.0, 0.0), None, reach=0.5, memory=0.0)
+    assert not m.blocked(0.15, 0.0, 0.20, 0.125)
+    assert m.blocked(0.15, 1.5, 0.20, 0.125)
+    assert not m.blocked(0.15, -1.5, 0.20, 0.125)  # curving away
+    assert not m.blocked(0.0, 1.5, 0.20, 0.125)  # turning in place: a disc sweeps nothing
+
+
+@pytest.mark.parametrize(
+    ("distance", "half_width", "memory", "says"),
+    [
+        (-0.1, 0.125, 0.0, "clearance_distance"),
+        (0.1, math.nan, 0.0, "clearance_half_width"),
+        (0.1, 0.125, 5.0, "clearance_memory"),
+        (True, 0.125, 0.0, "clearance_distance"),
+        (0.1, 0.125, 0.0, "clearance_turn"),
+    ],
+)
+def test_bad_settings_are_refused(
+    distance: float, half_width: float, memory: float, says: str
+) -> None:
+    turn = -1.0 if says == "clearance_turn" else 0.0
+    with pytest.raises(AisraError, match=says):
+        check_clearance(distance, half_width, memory, turn)
+    with pytest.raises(AisraError, match=says):
+        ControlConfig(
+            clearance_distance=distance,
+            clearance_half_width=half_width,
+            clearance_memory=memory,
+            clearance_turn=turn,
+        ).validate()
+
+
+def test_it_costs_microseconds_per_scan() -> None:
+    """Update + sweep on a full scan with 0.6 s of memory: well under a millisecond."""
+    rng = np.random.default_rng(0)
+    r = (0.15 + rng.random(360) * 0.5).astype(np.float32)
+    m = Clearance()
+
+    def one() -> None:
+        m.update(r, G360, (0.15, 0.0), None, reach=0.3, memory=0.6)
+        m.blocked(0.15, 0.0, 0.10, 0.125)
+
+    one()
+    per_scan = min(timeit.repeat(one, number=200, repeat=3)) / 200
+    assert per_scan < 1e-3
