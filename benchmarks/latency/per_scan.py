@@ -26,6 +26,7 @@ from harness.synthetic import FINE720, LDS01, as_message_ranges, room_ranges
 POOL = 256  # distinct scans cycled through
 PARITY_SCANS = 64
 PARITY_TOLERANCE = 1e-5  # max |Δ probability| between runtimes, float32
+CLEARANCE_DISTANCE = 0.1  # m, the setting docs/sim.md measures (aisra.clearance)
 
 
 @dataclass
@@ -39,19 +40,30 @@ class PerScanConfig:
     temporal_models: dict[str, Path] | None = None
 
 
-def _controller_case(policy: OnnxPolicy, pool: list) -> Case | str:
-    """The full decision path ``aisra.control.Controller.step``, or why it is not timed."""
+def _controller_cases(policy: OnnxPolicy, pool: list) -> list[Case] | str:
+    """The full decision path ``aisra.control.Controller.step``, without and with the clearance
+    sweep (``clearance_distance`` :data:`CLEARANCE_DISTANCE`, the other settings' defaults), or
+    why it is not timed."""
     try:
-        from aisra.control import Controller
+        from aisra.control import ControlConfig, Controller
     except ImportError as e:
         return f"aisra.control cannot be imported ({e})"
     controller = Controller(policy)
-    return Case(
-        "controller_step",
-        "Controller.step (preprocess + onnxruntime 1 thread + decision)",
-        lambda r: controller.step(r, LDS01),
-        pool,
-    )
+    swept = Controller(policy, ControlConfig(clearance_distance=CLEARANCE_DISTANCE))
+    return [
+        Case(
+            "controller_step",
+            "Controller.step (preprocess + onnxruntime 1 thread + decision)",
+            lambda r: controller.step(r, LDS01),
+            pool,
+        ),
+        Case(
+            "controller_step_clearance",
+            f"Controller.step with the clearance sweep ({CLEARANCE_DISTANCE} m)",
+            lambda r: swept.step(r, LDS01),
+            pool,
+        ),
+    ]
 
 
 def _parity(
@@ -148,11 +160,11 @@ def run_per_scan(
                         scans360,
                     )
                 )
-    controller = _controller_case(one, scans360)
+    controller = _controller_cases(one, scans360)
     if isinstance(controller, str):
-        skipped["controller_step"] = controller
+        skipped["controller_step"] = skipped["controller_step_clearance"] = controller
     else:
-        cases.append(controller)
+        cases += controller
 
     if cfg.temporal_models:
         from benchmarks.latency.temporal import temporal_cases

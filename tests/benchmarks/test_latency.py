@@ -38,6 +38,7 @@ PER_SCAN_CASES = {
     "pipeline_numpy",
     "pipeline_torch",
     "controller_step",
+    "controller_step_clearance",  # the same with the clearance sweep on
     # models with memory (benchmarks.latency.temporal), the state carried from scan to scan
     "controller_history",
     "controller_esn200",
