@@ -27,9 +27,10 @@ each heading, so any beam that still returns from an obstacle blocks the way.
 1 rad/s) are the setting measured with ``clearance_distance`` 0.1 in docs/sim.md ("Policies under
 the real-profile laser"), where it removed the collisions under the fitted LDS-01 profile. The
 scan period comes from the scan stamps when the caller gives them, else
-:data:`DEFAULT_SCAN_PERIOD` (the LDS-01's 5 Hz); a stamp jump longer than the memory clears it,
-as does :meth:`Clearance.reset` (watchdog, re-enable). Per scan it costs some 10–20 µs (numpy
-over the few dozen points within reach).
+:data:`DEFAULT_SCAN_PERIOD` (the LDS-01's 5 Hz); a stamp jump longer than the memory, a repeated
+stamp, or a scan without a stamp from a caller that gives them (a predicted scan while riding
+through a dropout) clears it, as does :meth:`Clearance.reset` (watchdog, re-enable). Per scan
+it costs some 10–20 µs (numpy over the few dozen points within reach).
 """
 
 from __future__ import annotations
@@ -50,7 +51,7 @@ DEFAULT_CLEARANCE_HALF_WIDTH = 0.125  # m: the Burger's 0.105 m footprint + 0.02
 DEFAULT_CLEARANCE_MEMORY = 0.4  # s a valid return is remembered (0: the current scan only)
 DEFAULT_CLEARANCE_TURN = 1.0  # rad/s turning away when a straight command is blocked (0: stand)
 DEFAULT_SCAN_PERIOD = 0.2  # s between scans when the caller gives no stamps (LDS-01, 5 Hz)
-SWEEP_POSES = 4  # poses along the commanded arc, besides the current one
+SWEEP_POSES = 4  # poses along the commanded arc at least, besides the current one
 MAX_MEMORY = 2.0  # s; longer would trust dead reckoning from commands too far
 
 
@@ -77,6 +78,7 @@ class Clearance:
         self._y = np.zeros(0, dtype=np.float64)
         self._age = np.zeros(0, dtype=np.float64)
         self._stamp: float | None = None
+        self._stamped = False  # the caller has given stamps: a scan without one is not real
         self.side = 1.0  # +1: the last points that blocked were to the right (turn left)
 
     def __len__(self) -> int:
@@ -100,10 +102,16 @@ class Clearance:
         returns within ``reach`` of the base origin."""
         period = DEFAULT_SCAN_PERIOD
         if stamp is not None:
-            prev, self._stamp = self._stamp, stamp
+            prev, self._stamp, self._stamped = self._stamp, stamp, True
             period = math.nan if prev is None else stamp - prev
+        elif self._stamped:
+            # A scan without a stamp from a caller that gives them is a predicted one (riding
+            # through a dropout): its period and the command that moved the robot are not
+            # known here, so start afresh from it, and so does the next real scan.
+            self._stamp, period = None, math.nan
         if memory > 0.0 and self._x.size:
-            if not 0.0 <= period <= memory:  # a stamp jump (or none before): start afresh
+            # A stamp jump, a repeated stamp (0 s: points would never age) or none before.
+            if not 0.0 < period <= memory:
                 self._x = self._y = self._age = np.zeros(0, dtype=np.float64)
             else:
                 v, w = (np.asarray(x, dtype=np.float64) for x in last)
@@ -131,8 +139,10 @@ class Clearance:
         ``distance`` m of travel brings any point within the disc, nearer than it is now."""
         if linear <= 0.0 or distance <= 0.0 or not self._x.size:
             return False
-        # the motion over time t at (v, w) is the motion over 1 s at (v·t, w·t)
-        t = np.arange(1, SWEEP_POSES + 1, dtype=np.float64) * (distance / SWEEP_POSES / linear)
+        # Poses at most half a disc apart, so nothing slips between two of them; the motion
+        # over time t at (v, w) is the motion over 1 s at (v·t, w·t).
+        n = max(SWEEP_POSES, math.ceil(2.0 * distance / half_width)) if half_width > 0 else 1
+        t = np.arange(1, n + 1, dtype=np.float64) * (distance / n / linear)
         dx, dy, _ = motion_over(linear * t, angular * t, 1.0)
         d2 = (self._x[None, :] - dx[:, None]) ** 2 + (self._y[None, :] - dy[:, None]) ** 2
         now = self._x * self._x + self._y * self._y

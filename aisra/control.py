@@ -323,6 +323,12 @@ class Controller:
         name = self.classes[cls] if cls >= 0 else ""
         return Decision(linear, angular, cls, name, probs, reason, nearest)
 
+    def sent(self, linear: float, angular: float) -> None:
+        """The command that went out for the last scan, when it was not the controller's own
+        (a person's, forwarded by the node): what the clearance memory is moved by, and what
+        ``low_confidence: keep`` keeps."""
+        self._last = (float(linear), float(angular))
+
     def _unusable(self) -> Decision:
         self.stats.unusable += 1
         self._last = (0.0, 0.0)

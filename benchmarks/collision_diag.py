@@ -33,6 +33,7 @@ import numpy.typing as npt
 
 from aisra.cli import positive_float, positive_int, run_cli
 from aisra.errors import AisraError
+from aisra.mounting import wrap_angle
 
 HISTORY = 6  # scans kept before each collision: the last one and the 5 before it
 OBSTACLE_HALF_DEG = 15  # beams either side of the contact bearing that look at the obstacle
@@ -72,10 +73,6 @@ def split_name(name: str) -> tuple[str, str]:
     return ("", name) if name in REASONS else (name, "")
 
 
-def _wrap_deg(angle: float) -> float:
-    return math.degrees(math.atan2(math.sin(angle), math.cos(angle)))
-
-
 def diagnose_episode(episode: Any, log: ScanLog, laser: Any, stop_half_deg: float) -> list[dict]:
     """One row per collision of ``episode`` (a :class:`sim.engine.Episode` run with ``log`` as
     its observer; ``laser`` the simulator's :class:`sim.laser.Laser`)."""
@@ -94,7 +91,7 @@ def diagnose_episode(episode: Any, log: ScanLog, laser: Any, stop_half_deg: floa
         _, x, y, yaw = episode.trajectory[last]
         true = laser.cast(*cfg.laser_pose(x, y, yaw))
         beam = int(np.argmin(laser.cast(*cfg.laser_pose(event.x, event.y, yaw))))
-        bearing = _wrap_deg(cfg.mount_yaw + float(laser.angles[beam]))
+        bearing = math.degrees(wrap_angle(cfg.mount_yaw + float(laser.angles[beam])))
         idx = np.arange(-OBSTACLE_HALF_DEG, OBSTACLE_HALF_DEG + 1) * cfg.beams // 360 + beam
         idx = np.unique(idx % cfg.beams)
         near = idx[true[idx] < OBSTACLE_NEAR_M]

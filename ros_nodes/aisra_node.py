@@ -284,6 +284,7 @@ class InferenceNode(Node):
         if person is not None:
             if self.settings.teleop_forward:  # else a twist_mux forwards the person's command
                 self._publish_cmd(person[0], person[1], msg.header.stamp)
+            self.controller.sent(*person)  # the robot moves by the person's command
         elif self.enabled:
             self._publish_cmd(decision.linear, decision.angular, msg.header.stamp)
         # Latency: scan callback to command published (the prediction is bookkeeping).

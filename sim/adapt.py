@@ -129,6 +129,7 @@ class GatedAdaptDriver:
         if not self._teacher:
             return Command(d.class_name or d.reason, d.linear, d.angular)
         self.teacher_scans += 1
+        self.controller.sent(taught.linear, taught.angular)  # the robot moves by the teacher's
         self._hold += 1
         resolved = taught.linear > 0.0 if outcome else agree
         self._agree = self._agree + 1 if resolved else 0

@@ -134,6 +134,51 @@ def test_remembered_points_move_with_the_commands_sent() -> None:
     assert len(m) == 0
 
 
+def test_a_repeated_stamp_or_a_predicted_scan_starts_the_memory_afresh() -> None:
+    ahead = np.zeros(360, dtype=np.float32)
+    ahead[0] = 0.20
+    m = Clearance()
+    for _ in range(5):  # the same stamp again and again: points would never age
+        m.update(ahead, G360, (0.0, 0.0), 1.0, reach=0.5, memory=0.5)
+    assert len(m) == 1
+    m.update(ahead, G360, (0.0, 0.0), 1.2, reach=0.5, memory=0.5)
+    assert len(m) == 2  # a real period: remembered and moved
+    # Stamped scans, then one without a stamp (a predicted scan riding through a dropout):
+    # only its own returns; and the next real scan does not move them over the whole gap.
+    m.update(ahead, G360, (0.15, 0.0), None, reach=0.5, memory=0.5)
+    assert len(m) == 1
+    m.update(np.zeros(360, dtype=np.float32), G360, (0.15, 0.0), 2.0, reach=0.5, memory=0.5)
+    assert len(m) == 0
+    # a caller that never gives stamps counts scan periods instead (the simulator)
+    m = Clearance()
+    m.update(ahead, G360, (0.0, 0.0), None, reach=0.5, memory=0.5)
+    m.update(ahead, G360, (0.0, 0.0), None, reach=0.5, memory=0.5)
+    assert len(m) == 2
+
+
+def test_a_long_sweep_leaves_no_gap_between_its_poses() -> None:
+    """At 1 m of travel four poses would be 0.25 m apart, a whole disc: a return 0.05 m off the
+    path between two of them, and one just beside the robot, must still block."""
+    for beam, r in ((8, 0.378), (63, 0.134)):  # ≈ (0.374, 0.053) and (0.061, 0.119)
+        scan = np.zeros(360, dtype=np.float32)
+        scan[beam] = r
+        m = Clearance()
+        m.update(scan, G360, (0.0, 0.0), None, reach=1.5, memory=0.0)
+        assert m.blocked(0.15, 0.0, 1.0, 0.125)
+
+
+def test_the_command_sent_is_what_moves_the_memory(policy: OnnxPolicy) -> None:
+    """A person's command that went out instead of the controller's (Controller.sent)."""
+    far = forward_scene(b0=0.26)  # 0.26 m ahead: 0.16 m after the sweep, clear of it
+    for person, reason in ((None, ""), ((0.5, 0.0), CLEARANCE)):
+        c = Controller(policy, REMEMBER)
+        d = c.step(far, G360, 0.0)
+        assert d.reason == "" and d.linear < 0.2  # the controller's own: 0.15 m/s, 0.03 m
+        if person is not None:
+            c.sent(*person)  # the person drove on at 0.5 m/s: 0.10 m in 0.2 s
+        assert c.step(forward_scene(), G360, 0.2).reason == reason
+
+
 def test_an_arc_is_swept_along_its_curve() -> None:
     """A return at 60°, 0.22 m, i.e. (0.110, 0.191): straight ahead for 0.20 m passes 0.19 m
     from it; curving left at (0.15 m/s, 1.5 rad/s: radius 0.10 m) for 0.20 m (2 rad) runs into
