@@ -14,11 +14,11 @@ readout is two float32 initializers (a weight and a bias) that ``model.json``'s
 So ``probabilities = softmax([features, 1] · W)`` with ``W = [Wᵀ or W; b]`` (``[in, out]``),
 which RLS learns in float64. The graph computes it either way: while the readout is the exported
 one the model's own session runs; once adapted, a second session of the same graph with the two
-initializers overridable (:func:`aisra.onnx_tensors.overridable`) is fed the float32 readout, so
-the probabilities are still the graph's softmax, computed once, and a scan costs what it cost
-before. Saving writes the same graph with the two initializers replaced (in their own layout),
-so the saved model gives the adapted probabilities in onnxruntime, loadable anywhere unchanged;
-no pickle.
+initializers overridable (:func:`aisra.onnx_tensors.overridable`, built by the first
+correction) is fed the float32 readout, so the probabilities are still the graph's softmax,
+computed once, and a scan costs what it cost before. Saving writes the same graph with the two
+initializers replaced (in their own layout), so the saved model gives the adapted probabilities
+in onnxruntime, loadable anywhere unchanged; no pickle.
 
 Learning: RLS (:mod:`aisra.rls`) on the logits with targets ``T · one-hot``: ``T`` is
 ``training.readout.target`` (an MLP's: its typical logit margin on the train split), else the
@@ -163,21 +163,27 @@ class AdaptivePolicy(OnnxPolicy):
         self.info = info
         self.target = float(info["target"])
         self.rls = RLS(np.vstack([w, b[None, :]]), forgetting, alpha, max_drift)
-        # The same graph with the readout's initializers overridable: once adapted, the readout
-        # is fed to it and onnxruntime computes the probabilities (softmax once, in the graph).
-        import onnxruntime as ort
-
-        options = self._session_options
-        options.log_severity_level = 3  # not the warning that the readout is not constant
-        self._adapted_session = ort.InferenceSession(
-            overridable(self.onnx_bytes, names), options, providers=self._session_providers
-        )
+        # Built by the first learn(), not at load (memory and start-up when not adapting).
+        self._adapted_session: Any = None
         self._w_name, self._b_name = str(info["weights"]), str(info["bias"])
         self._row: F32 | None = None  # an MLP's last single scan, until its features are asked for
         self._z: F32 | None = None
         self._sync()
         self.corrections = dict.fromkeys(self.meta.classes, 0)
         self.adapted = False
+
+    def _build_adapted_session(self) -> None:
+        """The same graph with the readout's initializers overridable: once adapted, the readout
+        is fed to it and onnxruntime computes the probabilities (softmax once, in the graph)."""
+        import onnxruntime as ort
+
+        options = self._session_options
+        options.log_severity_level = 3  # not the warning that the readout is not constant
+        self._adapted_session = ort.InferenceSession(
+            overridable(self.onnx_bytes, {self._w_name, self._b_name}),
+            options,
+            providers=self._session_providers,
+        )
 
     def _sync(self) -> None:
         """The float32 readout fed to the graph, in the graph's own layout, contiguous."""
@@ -242,6 +248,8 @@ class AdaptivePolicy(OnnxPolicy):
         z = self.features if features is None else features
         if z is None:
             raise ValueError("no features to learn from (no step yet, or it gave none)")
+        if self._adapted_session is None:  # first: should it fail, nothing has changed
+            self._build_adapted_session()
         target = np.zeros(len(self.meta.classes))
         target[class_index] = self.target
         result = self.rls.update(z, target)

@@ -106,7 +106,12 @@ def output_layer(data: bytes) -> tuple[bytes, dict[str, Any]]:
     trans_b = attrs.get("transB", 0) == 1
     weight = inits[gemm.input[1]]
     n_out = weight.dims[0] if trans_b else weight.dims[1]
-    if len(gemm.input) < 3 or gemm.input[2] not in inits:
+    if len(gemm.input) >= 3 and gemm.input[2] and gemm.input[2] not in inits:
+        raise ModelError(
+            f"graph {g.name!r}: the output layer's Gemm bias {gemm.input[2]!r} is computed by a "
+            "node, not an initializer, so the readout cannot replace it"
+        )
+    if len(gemm.input) < 3 or not gemm.input[2]:
         bias_name = gemm.input[1].rsplit(".", 1)[0] + ".bias"
         g.initializer.append(numpy_helper.from_array(np.zeros(n_out, np.float32), bias_name))
         del gemm.input[2:]

@@ -54,6 +54,18 @@ def test_the_numpy_readout_reproduces_the_graph(esn_dir: Path) -> None:
         np.testing.assert_allclose(ad.readout_proba(ad.features), p, atol=1e-5)
 
 
+def test_the_adapted_session_is_built_by_the_first_learn(esn_dir: Path) -> None:
+    ad = AdaptivePolicy(esn_dir)
+    assert ad._adapted_session is None  # not at load: no second copy of the model
+    ad.reset_state()
+    ad.step_proba(scans()[0])
+    assert ad.learn(0).accepted and ad._adapted_session is not None
+    session = ad._adapted_session
+    ad.revert()
+    ad.learn(1)
+    assert ad._adapted_session is session  # kept across revert, built once
+
+
 def test_corrections_change_the_class_then_save_load_and_revert(
     esn_dir: Path, tmp_path: Path
 ) -> None:

@@ -11,13 +11,14 @@ import pytest
 torch = pytest.importorskip("torch")
 onnx = pytest.importorskip("onnx")
 
+from aisra.errors import ModelError  # noqa: E402
 from aisra.labels import CLASS_NAMES  # noqa: E402
 from aisra.onnx_tensors import read_initializers  # noqa: E402
 from aisra.policy import OnnxPolicy  # noqa: E402
 from aisra.readout import AdaptivePolicy  # noqa: E402
 from harness.sector_model import scaler_dict  # noqa: E402
 from harness.synthetic import labeled_scans  # noqa: E402
-from training.export import export_artifact, torch_probabilities  # noqa: E402
+from training.export import export_artifact, output_layer, torch_probabilities  # noqa: E402
 from training.nets import MLP  # noqa: E402
 
 
@@ -63,3 +64,31 @@ def test_the_features_output_and_the_named_output_layer(tmp_path: Path, zero_bia
 def test_without_train_rows_the_target_is_one(tmp_path: Path) -> None:
     readout = export(MLP(360, (8,), len(CLASS_NAMES)), tmp_path)
     assert readout["target"] == 1.0
+
+
+def test_a_gemm_bias_from_a_node_is_refused_not_zeroed() -> None:
+    from onnx import TensorProto, helper, numpy_helper
+
+    w = numpy_helper.from_array(np.ones((3, 4), np.float32), "fc.weight")
+    bias = numpy_helper.from_array(np.full(3, 0.5, np.float32), "value")
+    nodes = [
+        helper.make_node("Constant", [], ["bias_c"], value=bias),
+        helper.make_node("Gemm", ["features", "fc.weight", "bias_c"], ["logits"], transB=1),
+        helper.make_node("Softmax", ["logits"], ["probabilities"], axis=1),
+    ]
+    graph = helper.make_graph(
+        nodes,
+        "constant_bias",
+        [helper.make_tensor_value_info("features", TensorProto.FLOAT, [1, 4])],
+        [helper.make_tensor_value_info("probabilities", TensorProto.FLOAT, [1, 3])],
+        [w],
+    )
+    data = helper.make_model(graph).SerializeToString()
+    with pytest.raises(ModelError, match="constant_bias.*bias_c.*not an initializer"):
+        output_layer(data)
+    # Without the third input the zero bias is still added.
+    del graph.node[1].input[2:]
+    del graph.node[0]
+    fixed, readout = output_layer(helper.make_model(graph).SerializeToString())
+    assert readout["bias"] == "fc.bias" and readout["layout"] == "out_in"
+    np.testing.assert_array_equal(read_initializers(fixed)["fc.bias"], np.zeros(3, np.float32))
