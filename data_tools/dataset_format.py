@@ -180,14 +180,15 @@ def find_table(path: Path | str) -> Path:
     return p
 
 
-def read_json_object(path: Path) -> dict[str, Any]:
-    """A JSON object from one of the dataset's files; one-line errors naming the file."""
+def read_json_object(
+    path: Path, missing: str = "missing (it is written beside the dataset by aisra-extract)"
+) -> dict[str, Any]:
+    """A JSON object from a file (by default one of the dataset's); one-line errors naming the
+    file, ``missing`` when there is none."""
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
-        raise AisraError(
-            "missing (it is written beside the dataset by aisra-extract)", path
-        ) from None
+        raise AisraError(missing, path) from None
     except (OSError, UnicodeDecodeError) as e:
         raise AisraError(f"cannot read: {e}", path) from None
     except json.JSONDecodeError as e:

@@ -67,13 +67,10 @@ def add_adapt_plot_command(sub: Any) -> argparse.ArgumentParser:
 
 def read_adapt_result(path: Path) -> dict[str, Any]:
     """An ``adapt.json``; one-line errors naming the file."""
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as e:
-        raise AisraError(f"cannot read: {e}", path) from None
-    except json.JSONDecodeError as e:
-        raise AisraError(f"not valid JSON ({e.msg} at line {e.lineno})", path) from None
-    if not isinstance(data, dict) or not isinstance(data.get("conditions"), list):
+    from data_tools.dataset_format import read_json_object
+
+    data = read_json_object(path, missing="no such file")
+    if not isinstance(data.get("conditions"), list):
         raise AisraError("not an adapt.json of aisra-sim adapt (no conditions)", path)
     return data
 
