@@ -131,13 +131,20 @@ def test_an_mlp_model_adapts_over_dds(
         lin, ang = meta["velocities"][target]
         teleop = c.node.create_publisher(Twist, "teleop_cmd_vel", 10)
         c.wait_for(lambda: teleop.get_subscription_count() or None, TIMEOUT, "teleop sub")
-        for _ in range(20):
+
+        def person() -> tuple[float, float]:
             t = Twist()
             t.linear.x, t.angular.z = float(lin), float(ang)
             teleop.publish(t)
             c.spin(0.05)
             reply = c.request(scene, geometry, timeout=TIMEOUT)
-            assert (reply.command.linear, reply.command.angular) == pytest.approx((lin, ang))
+            return reply.command.linear, reply.command.angular
+
+        # The first command may reach the node after the next scan on a loaded machine: wait
+        # until the node has it, then every scan must give the person's command.
+        c.wait_for(lambda: person() == pytest.approx((lin, ang)) or None, TIMEOUT, "teleop")
+        for _ in range(20):
+            assert person() == pytest.approx((lin, ang))
         diag = diagnostics(c)
         assert diag["adaptable"] == "true" and int(diag["adapt_updates"]) >= 20
         assert f"{target}:" in diag["adapt_corrections"]
