@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -82,6 +82,27 @@ def hold_classes(client: ScanClient, n: int) -> list[str]:
         reply = client.request(HOLD, G, timeout=TIMEOUT)
         out.append(client.prediction_for(reply.stamp_ns, TIMEOUT).class_name)
     return out
+
+
+def answered(
+    client: ScanClient,
+    send: Callable[[], None],
+    scan: np.ndarray,
+    expected: tuple[float, float],
+    tol: float = 1e-6,
+) -> None:
+    """Send the person's command and then a scan until the node answers ``expected``.
+
+    The command and the scan travel on two topics with no order between them: on a loaded
+    machine the command may reach the node after the scan it was meant for, so the first scan
+    after a change of command may still get the previous one."""
+
+    def reply() -> bool | None:
+        send()
+        got = client.request(scan, G, timeout=TIMEOUT).command
+        return (got.linear, got.angular) == pytest.approx(expected, abs=tol) or None
+
+    client.wait_for(reply, TIMEOUT, f"the command {expected}")
 
 
 def call(client: ScanClient, kind: type, name: str, request: object) -> object:
@@ -176,9 +197,8 @@ def test_teleop_is_forwarded_and_corrections_change_the_class(
         client.spin(0.05)
 
     # A command beyond the clamps is clamped; the person's command is what the node publishes.
-    person(0.0, 50.0)
-    reply = client.request(HOLD, G, timeout=TIMEOUT)
-    assert reply.command.angular == pytest.approx(2.84, abs=0.1) and reply.command.linear == 0.0
+    answered(client, lambda: person(0.0, 50.0), HOLD, (0.0, 2.84), tol=0.1)
+    answered(client, lambda: person(lin, ang), HOLD, (lin, ang))
     client.set_enabled(True)  # start the memory afresh, as the person takes over
     for _ in range(30):
         person(lin, ang)
@@ -235,9 +255,11 @@ def test_stop_zone_twist_mux_mode_and_the_joystick(node: NodeProcess, client: Sc
         client.spin(0.05)
 
     # The stop zone stops the person's forward motion, not their turning.
-    person(0.2, 0.5)
-    reply = client.request(blocked, G, timeout=TIMEOUT)
-    assert (reply.command.linear, reply.command.angular) == pytest.approx((0.0, 0.5))
+    answered(client, lambda: person(0.2, 0.5), blocked, (0.0, 0.5))
+    for _ in range(3):
+        person(0.2, 0.5)
+        reply = client.request(blocked, G, timeout=TIMEOUT)
+        assert (reply.command.linear, reply.command.angular) == pytest.approx((0.0, 0.5))
     assert client.set_parameters({"teleop_stop_zone": False}) == [(True, "")]
     person(0.2, 0.5)
     reply = client.request(blocked, G, timeout=TIMEOUT)
@@ -245,8 +267,12 @@ def test_stop_zone_twist_mux_mode_and_the_joystick(node: NodeProcess, client: Sc
 
     # With a twist_mux giving teleop priority the node stays silent while the person drives ...
     assert client.set_parameters({"teleop_forward": False}) == [(True, "")]
-    person(0.1, 0.0)
-    assert no_command_for(client, HOLD)
+    client.wait_for(
+        lambda: (person(0.1, 0.0), no_command_for(client, HOLD))[1] or None, TIMEOUT, "silence"
+    )
+    for _ in range(3):
+        person(0.1, 0.0)
+        assert no_command_for(client, HOLD)
     time.sleep(TELEOP_TIMEOUT + 0.3)
     # ... and drives again once they stop.
     reply = client.request(HOLD, G, timeout=TIMEOUT)
@@ -257,7 +283,10 @@ def test_stop_zone_twist_mux_mode_and_the_joystick(node: NodeProcess, client: Sc
         (True, ""),
     ]
 
-    # /joy: only while the dead-man button (2) is held; full deflection is max_linear.
+    # /joy: only while the dead-man button (2) is held; full deflection is max_linear. The
+    # person's command holds far longer than the test waits, so only the release can end it.
+    assert client.set_parameters({"teleop_timeout": 60.0}) == [(True, "")]
+
     def stick(button: int, linear_axis: float, angular_axis: float) -> None:
         m = Joy()
         m.buttons = [0, 0, button]
@@ -265,11 +294,14 @@ def test_stop_zone_twist_mux_mode_and_the_joystick(node: NodeProcess, client: Sc
         joy.publish(m)
         client.spin(0.05)
 
-    stick(1, 0.5, -1.0)
-    reply = client.request(HOLD, G, timeout=TIMEOUT)
-    assert (reply.command.linear, reply.command.angular) == pytest.approx((0.11, -2.84))
-    stick(0, 0.5, -1.0)  # released: the model's command at once
-    reply = client.request(HOLD, G, timeout=TIMEOUT)
-    pred = client.prediction_for(reply.stamp_ns, TIMEOUT)
-    assert (reply.command.linear, reply.command.angular) == (pred.linear, pred.angular)
+    answered(client, lambda: stick(1, 0.5, -1.0), HOLD, (0.11, -2.84))
+
+    def models_command() -> bool | None:
+        stick(0, 0.5, -1.0)  # released: the model drives again
+        reply = client.request(HOLD, G, timeout=TIMEOUT)
+        pred = client.prediction_for(reply.stamp_ns, TIMEOUT)
+        return (reply.command.linear, reply.command.angular) == (pred.linear, pred.angular) or None
+
+    client.wait_for(models_command, TIMEOUT, "the model's command after the release")
     assert diagnostics(client)["teleop_active"] == "false"
+    assert client.set_parameters({"teleop_timeout": TELEOP_TIMEOUT}) == [(True, "")]
