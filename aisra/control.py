@@ -29,6 +29,12 @@ Per scan (:meth:`Controller.step`):
    onto a valid return of this scan or of the last ``clearance_memory`` seconds (remembered
    returns moved by the commands sent since); a command that does not turn then turns in place
    at ``clearance_turn`` rad/s away from what blocks it (0: it stands). Off by default.
+8. Turn hold, when ``turn_hold`` > 0: a command that turns on the spot (no forward or backward
+   motion, whatever set it: the class, the stop zone, the clearance check) the other way from
+   a turn on the spot sent within the last ``turn_hold`` scans turns the way that one did, at
+   its own speed; reason :data:`TURN_HOLD` where it had none. A policy that answers its own
+   left turn with a right turn (and back) stands swinging in front of a wall for ever; held,
+   it turns on until the model gives another command. Off by default.
 
 "Straight ahead" is the geometry's angle 0: pass a geometry in the robot's base frame
 (:meth:`aisra.mounting.Mounting.geometry`) and both the model input and the stop zone are the
@@ -84,6 +90,7 @@ STOP_ZONE = "stop_zone"
 LOW_CONFIDENCE = "low_confidence"
 UNUSABLE_SCAN = "unusable_scan"
 STOPPED = "stopped"  # Controller.stop(): watchdog, disengage
+TURN_HOLD = "turn_hold"  # a turn on the spot kept the direction of the one before
 REASONS: tuple[str, ...] = (
     STOP_ZONE,
     LOW_CONFIDENCE,
@@ -91,6 +98,7 @@ REASONS: tuple[str, ...] = (
     STOPPED,
     FRONT_BLIND,
     CLEARANCE,
+    TURN_HOLD,
 )
 FrontBlindMode = Literal["free", "slow", "stop"]
 
@@ -125,6 +133,8 @@ class ControlConfig:
     clearance_half_width: float = DEFAULT_CLEARANCE_HALF_WIDTH  # m: footprint radius + margin
     clearance_memory: float = DEFAULT_CLEARANCE_MEMORY  # s a valid return is remembered
     clearance_turn: float = DEFAULT_CLEARANCE_TURN  # rad/s away when a straight command is blocked
+    # Scans a turn on the spot keeps its direction against a turn the other way (0: off).
+    turn_hold: int = 0
 
     def validate(self) -> None:
         """Raise :class:`AisraError` naming the first setting that cannot be used."""
@@ -170,6 +180,10 @@ class ControlConfig:
             self.clearance_memory,
             self.clearance_turn,
         )
+        if isinstance(self.turn_hold, bool) or not isinstance(self.turn_hold, int):
+            raise AisraError(f"turn_hold must be an integer ≥ 0, got {self.turn_hold!r}")
+        if self.turn_hold < 0:
+            raise AisraError(f"turn_hold must be an integer ≥ 0, got {self.turn_hold!r}")
 
 
 class Decision(NamedTuple):
@@ -198,6 +212,7 @@ class ControlStats:
     low_confidence: int = 0
     front_blind: int = 0  # commands the front_blind setting slowed or stopped
     clearance: int = 0  # commands the clearance check stopped
+    turn_hold: int = 0  # turns on the spot turned back to the direction of the one before
 
 
 _NO_PROBABILITIES = np.zeros(0, dtype=np.float32)
@@ -218,6 +233,35 @@ def velocity_table(
     np.clip(table[:, 1], -config.max_angular, config.max_angular, out=table[:, 1])
     table[~np.isfinite(table)] = 0.0
     return table
+
+
+class _TurnMemory:
+    """The direction of the last turn on the spot that went out and how many scans ago."""
+
+    def __init__(self) -> None:
+        self.side = 0  # +1 left (counter-clockwise), -1 right, 0 none yet
+        self.age = 0  # scans since
+        self._before = (0, 0)
+
+    def hold(self, linear: float, angular: float, scans: int) -> bool:
+        """Whether this scan's command, a turn on the spot against the last one within
+        ``scans`` scans, is to be turned round; records what then goes out."""
+        flip = scans > 0 and linear == 0.0 and angular * self.side < 0.0 and self.age < scans
+        self.record(linear, -angular if flip else angular)
+        return flip
+
+    def record(self, linear: float, angular: float) -> None:
+        """The command that went out for this scan."""
+        self._before = (self.side, self.age)
+        if linear == 0.0 and angular != 0.0:
+            self.side, self.age = (1 if angular > 0.0 else -1), 0
+        else:
+            self.age += 1
+
+    def replace(self, linear: float, angular: float) -> None:
+        """Another command went out for this scan than the one recorded."""
+        self.side, self.age = self._before
+        self.record(linear, angular)
 
 
 class _FrontBeams(NamedTuple):
@@ -241,6 +285,7 @@ class Controller:
         self._last = (0.0, 0.0)
         self._blind = FrontBlind()
         self._clearance = Clearance()
+        self._turn = _TurnMemory()
         # A model with memory (aisra.policy.StepState): its state starts afresh here (node
         # start), on reset() (watchdog, re-enable) and when the scan stamps jump.
         self._stateful = bool(getattr(policy, "stateful", False))
@@ -319,19 +364,25 @@ class Controller:
                 linear, reason = 0.0, CLEARANCE
                 if angular == 0.0:
                     angular = min(c.clearance_turn, c.max_angular) * self._clearance.side
+        if self._turn.hold(linear, angular, self.config.turn_hold):
+            angular = -angular
+            self.stats.turn_hold += 1
+            reason = reason or TURN_HOLD
         self._last = (linear, angular)
         name = self.classes[cls] if cls >= 0 else ""
         return Decision(linear, angular, cls, name, probs, reason, nearest)
 
     def sent(self, linear: float, angular: float) -> None:
         """The command that went out for the last scan, when it was not the controller's own
-        (a person's, forwarded by the node): what the clearance memory is moved by, and what
-        ``low_confidence: keep`` keeps."""
+        (a person's, forwarded by the node): what the clearance memory is moved by, what
+        ``low_confidence: keep`` keeps, and the turn that ``turn_hold`` keeps to."""
         self._last = (float(linear), float(angular))
+        self._turn.replace(self._last[0], self._last[1])
 
     def _unusable(self) -> Decision:
         self.stats.unusable += 1
         self._last = (0.0, 0.0)
+        self._turn.record(0.0, 0.0)
         return Decision(0.0, 0.0, -1, "", _NO_PROBABILITIES, UNUSABLE_SCAN, math.inf)
 
     def _vote(self, cls: int) -> int:
@@ -418,6 +469,7 @@ class Controller:
         model's memory (counters stay)."""
         self._blind.reset()
         self._clearance.reset()
+        self._turn = _TurnMemory()
         self._filled = 0
         self._next = 0
         self._last = (0.0, 0.0)
@@ -454,6 +506,7 @@ __all__ = [
     "REASONS",
     "STOPPED",
     "STOP_ZONE",
+    "TURN_HOLD",
     "UNUSABLE_SCAN",
     "ControlConfig",
     "ControlStats",

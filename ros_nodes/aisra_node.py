@@ -373,6 +373,7 @@ class InferenceNode(Node):
             "low_confidence_events": str(stats.low_confidence),
             "front_blind_events": str(stats.front_blind),
             "clearance_events": str(stats.clearance),
+            "turn_hold_events": str(stats.turn_hold),
             "watchdog_events": str(self.watchdog_events),
             "scan_errors": str(self.scan_errors),
             "model_kind": self.policy.meta.kind,

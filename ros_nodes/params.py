@@ -196,6 +196,13 @@ TABLE: tuple[ParamSpec, ...] = (
         limits=(0.0, 10.0),
     ),
     ParamSpec(
+        "turn_hold",
+        0,
+        "scans a turn on the spot keeps its direction against a turn on the spot the other way "
+        "(0: off)",
+        limits=(0, INT64_MAX),
+    ),
+    ParamSpec(
         "start_enabled", True, "drive from start-up (else wait for ~/enable)", read_only=True
     ),
     ParamSpec(

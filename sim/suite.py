@@ -77,6 +77,7 @@ class DriverSpec:
     # kind "model": ControlConfig.clearance_distance (m; 0: off), clearance_memory (s) and
     # clearance_turn (rad/s)
     clearance: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    turn_hold: int = 0  # kind "model": ControlConfig.turn_hold (scans; 0: off)
 
 
 def default_suite() -> Suite:
@@ -234,17 +235,23 @@ def driver_specs(
     references: Sequence[str],
     front_blind: Sequence[str] = ("free",),
     clearance: Sequence[str] = ("off",),
+    turn_hold: Sequence[int] = (0,),
 ) -> list[DriverSpec]:
     """The models (named ``model``, or ``model:DIR`` when there are several), each with every
-    ``front_blind`` setting (``NAME[slow]`` etc. unless the one setting is ``free``) and every
+    ``front_blind`` setting (``NAME[slow]`` etc. unless the one setting is ``free``), every
     ``clearance`` setting (``off``, or ``D@M@T``: :func:`parse_clearance`; shown as
-    ``NAME[free,clear=D@M@T]`` unless the one setting is ``off``), then the reference drivers."""
+    ``NAME[free,clear=D@M@T]`` unless the one setting is ``off``) and every ``turn_hold``
+    (scans; shown as ``hold=N`` unless the one setting is 0), then the reference drivers."""
     from aisra.front_blind import FRONT_BLIND_MODES
 
     clears = [(c, parse_clearance(c)) for c in dict.fromkeys(clearance)] or [
         ("off", (0.0, 0.0, 0.0))
     ]
     settings = list(dict.fromkeys(front_blind)) or ["free"]
+    holds = list(dict.fromkeys(turn_hold)) or [0]
+    for h in holds:
+        if isinstance(h, bool) or not isinstance(h, int) or h < 0:
+            raise AisraError(f"turn_hold takes integers ≥ 0 (scans), got {h!r}")
     for fb in settings:
         if fb not in FRONT_BLIND_MODES:
             raise AisraError(f"front_blind takes {', '.join(FRONT_BLIND_MODES)}, got {fb!r}")
@@ -260,11 +267,15 @@ def driver_specs(
         names.add(name)
         for fb in settings:
             for text, cl in clears:
-                tags = ([] if settings == ["free"] else [fb]) + (
-                    [] if [c for c, _ in clears] == ["off"] else [f"clear={text}"]
-                )
-                shown = f"{name}[{','.join(tags)}]" if tags else name
-                specs.append(DriverSpec(shown, "model", str(Path(m).resolve()), fb, cl))
+                for h in holds:
+                    tags = (
+                        ([] if settings == ["free"] else [fb])
+                        + ([] if [c for c, _ in clears] == ["off"] else [f"clear={text}"])
+                        + ([] if holds == [0] else [f"hold={h}"])
+                    )
+                    shown = f"{name}[{','.join(tags)}]" if tags else name
+                    model = str(Path(m).resolve())
+                    specs.append(DriverSpec(shown, "model", model, fb, cl, h))
     for r in references:
         if r not in REFERENCE_DRIVERS:
             raise AisraError(
@@ -289,6 +300,7 @@ def make_driver(spec: DriverSpec, seed: int) -> Any:
             clearance_distance=spec.clearance[0],
             clearance_memory=spec.clearance[1],
             clearance_turn=spec.clearance[2],
+            turn_hold=spec.turn_hold,
         )
         driver: Any = PolicyDriver(str(spec.model), config)
         driver.name = spec.name

@@ -69,6 +69,14 @@ def add_suite_command(sub: Any) -> argparse.ArgumentParser:
         "MODEL[clear=D@M] (off)",
     )
     s.add_argument(
+        "--turn-hold",
+        default="0",
+        metavar="N[,…]",
+        help="the models' turn_hold (aisra.control): scans a turn on the spot keeps its "
+        "direction against a turn the other way; several score each model once per setting, as "
+        "MODEL[hold=N] (0: off)",
+    )
+    s.add_argument(
         "--laser-profile",
         metavar="PATH|NAME",
         help="the laser's sensor model for every episode: a profile YAML or a built-in name "
@@ -105,8 +113,12 @@ def cmd_suite(args: argparse.Namespace) -> int:
         worlds=_names(args.worlds),
         levels=_names(args.levels),
     )
+    try:
+        holds = [int(h) for h in _names(args.turn_hold)]
+    except ValueError:
+        raise AisraError(f"--turn-hold takes integers ≥ 0, got {args.turn_hold!r}") from None
     drivers = driver_specs(
-        args.model, _names(args.drivers), _names(args.front_blind), _names(args.clearance)
+        args.model, _names(args.drivers), _names(args.front_blind), _names(args.clearance), holds
     )
     from sim.engine import SimConfig
     from sim.profile_cli import laser_config

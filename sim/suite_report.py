@@ -278,6 +278,7 @@ def build_report(
                 "model": d.model,
                 "front_blind": d.front_blind,
                 "clearance": list(d.clearance),
+                "turn_hold": d.turn_hold,
             }
             for d in drivers
         ],

@@ -6,7 +6,8 @@ sectors) shows. A return there at 0.15 m, the point (0.106, 0.106), is outside t
 (±30°) but inside the 0.125 m disc swept 0.10 m ahead: with ``clearance_distance`` 0.1 forward
 motion stops (reason ``clearance``; memory and turning set to 0); with ``clearance_memory`` 1.0
 the next scan, in which the beam returns nothing, still stops (the robot stood in between); with
-``clearance_turn`` 1.0 the robot turns right, away from it.
+``clearance_turn`` 1.0 the robot turns right, away from it. ``turn_hold`` (aisra.control), also
+set live: ``left``'s scene gives (0, +1) rad/s, ``right``'s (0, −1).
 """
 
 from __future__ import annotations
@@ -93,3 +94,24 @@ def test_bad_clearance_values_are_refused(client: ScanClient) -> None:
     ((ok, _),) = client.set_parameters({"clearance_memory": 5.0})  # beyond the declared range
     assert not ok
     assert client.get_parameters(["clearance_memory"]) == {"clearance_memory": 0.4}
+
+
+def test_turn_hold_keeps_a_turn_on_the_spot(client: ScanClient) -> None:
+    """``turn_hold`` set live: the model's left turn right after its right turn goes out as a
+    right turn (reason ``turn_hold``, counted in /diagnostics); 0 again: as predicted."""
+    left, right = (class_ranges(k, G360, np.random.default_rng(5)) for k in ("left", "right"))
+    assert client.get_parameters(["turn_hold"]) == {"turn_hold": 0}
+    drive(client, left)
+    assert drive(client, right).command.angular == pytest.approx(-1.0)
+    try:
+        set_ok(client, {"turn_hold": 3})  # the right turn that just went out counts
+        held = drive(client, left)
+        assert said(held) == ("left", "turn_hold")
+        assert (held.command.linear, held.command.angular) == pytest.approx((0.0, -1.0))
+        client.diagnostics.clear()
+        diag = client.wait_for(lambda: client.diagnostics[-1] if client.diagnostics else None, 5)
+        assert int(diag["turn_hold_events"]) >= 1
+    finally:
+        set_ok(client, {"turn_hold": 0})
+    drive(client, left)
+    assert drive(client, right).command.angular == pytest.approx(-1.0)

@@ -1,5 +1,5 @@
 """The closed-loop suite's ``--clearance``: each model scored once per setting, its driver's
-controller using that setting (aisra.clearance)."""
+controller using that setting (aisra.clearance); likewise ``--turn-hold`` (aisra.control)."""
 
 from __future__ import annotations
 
@@ -50,3 +50,20 @@ def test_suite_records_the_setting(tmp_path: Path) -> None:
     assert {d["name"]: d["clearance"] for d in report["drivers"]} == {
         "model[clear=0.1@0.4]": [0.1, 0.4, 1.0]
     }
+
+
+def test_one_model_driver_per_turn_hold(tmp_path: Path) -> None:
+    specs = driver_specs([str(SECTOR_MODEL)], [], ["free"], ["0.1"], [0, 3])
+    assert [(s.name, s.turn_hold) for s in specs] == [
+        ("model[clear=0.1,hold=0]", 0),
+        ("model[clear=0.1,hold=3]", 3),
+    ]
+    assert [make_driver(s, 0).controller.config.turn_hold for s in specs] == [0, 3]
+    with pytest.raises(AisraError, match="turn_hold takes integers"):
+        driver_specs([str(SECTOR_MODEL)], [], ["free"], ["off"], [-1])
+    argv = ["suite", "--model", str(SECTOR_MODEL), "--drivers", "", "--worlds", "corridor"]
+    argv += ["--runs", "1", "--minutes", "0.2", "--jobs", "1", "-o", str(tmp_path), "--quiet"]
+    assert main([*argv, "--turn-hold", "2"]) == 0
+    report = json.loads((tmp_path / "suite.json").read_text())
+    assert [(d["name"], d["turn_hold"]) for d in report["drivers"]] == [("model[hold=2]", 2)]
+    assert main([*argv, "--turn-hold", "two"]) == 2

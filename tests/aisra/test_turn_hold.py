@@ -1,0 +1,112 @@
+"""aisra.control's turn hold: a turn on the spot keeps its direction against one the other way.
+
+On the committed fixture model (tests/aisra/test_control.py): the ``left`` scene gives (0, +1)
+rad/s, ``right``'s (0, −1), ``forward``'s (0.15 m/s, 0), ``stop``'s (0, 0).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+import pytest
+
+from aisra.clearance import CLEARANCE
+from aisra.control import REASONS, TURN_HOLD, ControlConfig, Controller
+from aisra.errors import AisraError
+from aisra.policy import OnnxPolicy
+from harness.synthetic import canonical_geometry, class_ranges
+
+G360 = canonical_geometry(360)
+
+
+def scene(name: str) -> npt.NDArray[np.float32]:
+    return class_ranges(name, G360, np.random.default_rng(3))
+
+
+def drive(c: Controller, names: list[str]) -> list[tuple[str, float, str]]:
+    """The class, angular speed and reason for each scene in turn."""
+    out = []
+    for name in names:
+        d = c.step(scene(name), G360)
+        out.append((d.class_name, d.angular, d.reason))
+    return out
+
+
+SWING = ["left", "right", "left", "right"]
+
+
+def test_off_by_default_a_swinging_model_swings(policy: OnnxPolicy) -> None:
+    c = Controller(policy)
+    assert c.config.turn_hold == 0 and TURN_HOLD in REASONS
+    assert [a for _, a, _ in drive(c, SWING)] == [1.0, -1.0, 1.0, -1.0]
+    assert c.stats.turn_hold == 0
+
+
+def test_a_turn_the_other_way_keeps_the_first_direction(policy: OnnxPolicy) -> None:
+    c = Controller(policy, ControlConfig(turn_hold=3))
+    got = drive(c, SWING)
+    assert got == [
+        ("left", 1.0, ""),
+        ("right", 1.0, TURN_HOLD),  # the class stays the model's; the turn is held
+        ("left", 1.0, ""),
+        ("right", 1.0, TURN_HOLD),
+    ]
+    assert c.stats.turn_hold == 2
+
+
+def test_the_hold_lasts_turn_hold_scans_after_the_last_turn(policy: OnnxPolicy) -> None:
+    # Two scans without a turn on the spot between: within 3 scans, still held ...
+    c = Controller(policy, ControlConfig(turn_hold=3))
+    assert [a for _, a, _ in drive(c, ["left", "forward", "stop", "right"])][-1] == 1.0
+    # ... three: the model's own direction again.
+    c = Controller(policy, ControlConfig(turn_hold=3))
+    assert [a for _, a, _ in drive(c, ["left", "forward", "stop", "forward", "right"])][-1] == -1.0
+    # turn_hold 1: only the very next scan.
+    c = Controller(policy, ControlConfig(turn_hold=1))
+    assert [a for _, a, _ in drive(c, ["left", "right", "stop", "right"])] == [1.0, 1.0, 0.0, -1.0]
+
+
+def test_a_turn_that_moves_is_not_held_and_does_not_hold(policy: OnnxPolicy) -> None:
+    c = Controller(policy, ControlConfig(turn_hold=3))
+    # forward_right moves: it goes out as predicted, and it is not a turn on the spot to keep.
+    assert drive(c, ["left", "forward_right"])[-1] == ("forward_right", -0.8, "")
+    c = Controller(policy, ControlConfig(turn_hold=3))
+    assert drive(c, ["forward_left", "right"])[-1] == ("right", -1.0, "")
+
+
+def test_the_safety_layers_turns_are_held_too(policy: OnnxPolicy) -> None:
+    """The clearance check's turn away (on the spot) counts as a turn that went out, and a
+    later turn the other way keeps to it; its reason stays the layer's."""
+    config = ControlConfig(clearance_distance=0.1, clearance_memory=0.0, turn_hold=3)
+    c = Controller(policy, config)
+    blocked = scene("forward")
+    blocked[45] = 0.15  # on the left, in the sweep's way: clearance turns right
+    d = c.step(blocked, G360)
+    assert (d.reason, d.linear, d.angular) == (CLEARANCE, 0.0, -1.0)
+    assert drive(c, ["left"]) == [("left", -1.0, TURN_HOLD)]
+
+
+def test_a_persons_command_is_what_is_kept(policy: OnnxPolicy) -> None:
+    c = Controller(policy, ControlConfig(turn_hold=3))
+    c.step(scene("left"), G360)
+    c.sent(0.0, -0.5)  # the person turned right instead
+    assert drive(c, ["left"]) == [("left", -1.0, TURN_HOLD)]  # held right, at the model's speed
+    c.sent(0.1, 0.0)  # and then drove on: this scan is not a turn on the spot
+    assert drive(c, ["left"]) == [("left", -1.0, TURN_HOLD)]  # the right turn was 2 scans ago
+
+
+def test_reset_and_unusable_scans(policy: OnnxPolicy) -> None:
+    c = Controller(policy, ControlConfig(turn_hold=3))
+    c.step(scene("left"), G360)
+    c.reset()  # the watchdog, re-enabling: no turn to keep
+    assert drive(c, ["right"]) == [("right", -1.0, "")]
+    c.step(np.zeros(360, dtype=np.float32), G360)  # unusable: a zero command went out
+    c.step(np.zeros(360, dtype=np.float32), G360)
+    c.step(np.zeros(360, dtype=np.float32), G360)
+    assert drive(c, ["left"]) == [("left", 1.0, "")]
+
+
+@pytest.mark.parametrize("bad", [-1, 1.5, True, "3"])
+def test_turn_hold_must_be_a_count(policy: OnnxPolicy, bad: object) -> None:
+    with pytest.raises(AisraError, match="turn_hold must be an integer ≥ 0"):
+        Controller(policy, ControlConfig(turn_hold=bad))  # type: ignore[arg-type]
