@@ -30,11 +30,12 @@ Per scan (:meth:`Controller.step`):
    returns moved by the commands sent since); a command that does not turn then turns in place
    at ``clearance_turn`` rad/s away from what blocks it (0: it stands). Off by default.
 8. Turn hold, when ``turn_hold`` > 0: a command that turns on the spot (no forward or backward
-   motion, whatever set it: the class, the stop zone, the clearance check) the other way from
-   a turn on the spot sent within the last ``turn_hold`` scans turns the way that one did, at
-   its own speed; reason :data:`TURN_HOLD` where it had none. A policy that answers its own
-   left turn with a right turn (and back) stands swinging in front of a wall for ever; held,
-   it turns on until the model gives another command. Off by default.
+   motion) the other way from a turn on the spot that went out within the last ``turn_hold``
+   scans turns the way that one did, at its own speed; reason :data:`TURN_HOLD` where it had
+   none. A held turn does not renew the hold: a model that keeps turning the other way gets
+   its way after ``turn_hold`` scans, one that swings back and forth is held as long as it
+   swings. The clearance check's turn away is never turned round (it knows the free side),
+   but it holds like any other turn. Off by default.
 
 "Straight ahead" is the geometry's angle 0: pass a geometry in the robot's base frame
 (:meth:`aisra.mounting.Mounting.geometry`) and both the model input and the stop zone are the
@@ -180,10 +181,7 @@ class ControlConfig:
             self.clearance_memory,
             self.clearance_turn,
         )
-        if isinstance(self.turn_hold, bool) or not isinstance(self.turn_hold, int):
-            raise AisraError(f"turn_hold must be an integer ≥ 0, got {self.turn_hold!r}")
-        if self.turn_hold < 0:
-            raise AisraError(f"turn_hold must be an integer ≥ 0, got {self.turn_hold!r}")
+        check_turn_hold(self.turn_hold)
 
 
 class Decision(NamedTuple):
@@ -235,6 +233,12 @@ def velocity_table(
     return table
 
 
+def check_turn_hold(scans: object) -> None:
+    """Raise :class:`AisraError` unless ``scans`` is a count (an integer ≥ 0, not a bool)."""
+    if isinstance(scans, bool) or not isinstance(scans, int) or scans < 0:
+        raise AisraError(f"turn_hold must be an integer ≥ 0, got {scans!r}")
+
+
 class _TurnMemory:
     """The direction of the last turn on the spot that went out and how many scans ago."""
 
@@ -243,11 +247,22 @@ class _TurnMemory:
         self.age = 0  # scans since
         self._before = (0, 0)
 
-    def hold(self, linear: float, angular: float, scans: int) -> bool:
+    def hold(self, linear: float, angular: float, scans: int, fixed: bool = False) -> bool:
         """Whether this scan's command, a turn on the spot against the last one within
-        ``scans`` scans, is to be turned round; records what then goes out."""
-        flip = scans > 0 and linear == 0.0 and angular * self.side < 0.0 and self.age < scans
-        self.record(linear, -angular if flip else angular)
+        ``scans`` scans, is to be turned round (never when ``fixed``); records what goes out.
+        A turn held round goes out but does not renew the hold."""
+        flip = (
+            not fixed
+            and scans > 0
+            and linear == 0.0
+            and angular * self.side < 0.0
+            and self.age < scans
+        )
+        if flip:
+            self._before = (self.side, self.age)
+            self.age += 1
+        else:
+            self.record(linear, angular)
         return flip
 
     def record(self, linear: float, angular: float) -> None:
@@ -346,6 +361,7 @@ class Controller:
         reason: str,
         nearest: float,
     ) -> Decision:
+        turned_away = False  # the clearance check chose this turn: the free side
         if nearest < self.config.stop_distance and linear > 0.0:
             self.stats.stop_zone += 1
             linear, reason = 0.0, STOP_ZONE
@@ -364,7 +380,8 @@ class Controller:
                 linear, reason = 0.0, CLEARANCE
                 if angular == 0.0:
                     angular = min(c.clearance_turn, c.max_angular) * self._clearance.side
-        if self._turn.hold(linear, angular, self.config.turn_hold):
+                    turned_away = True
+        if self._turn.hold(linear, angular, self.config.turn_hold, turned_away):
             angular = -angular
             self.stats.turn_hold += 1
             reason = reason or TURN_HOLD
@@ -375,7 +392,7 @@ class Controller:
     def sent(self, linear: float, angular: float) -> None:
         """The command that went out for the last scan, when it was not the controller's own
         (a person's, forwarded by the node): what the clearance memory is moved by, what
-        ``low_confidence: keep`` keeps, and the turn that ``turn_hold`` keeps to."""
+        ``low_confidence: hold`` holds, and the turn that ``turn_hold`` keeps to."""
         self._last = (float(linear), float(angular))
         self._turn.replace(self._last[0], self._last[1])
 
@@ -512,5 +529,6 @@ __all__ = [
     "ControlStats",
     "Controller",
     "Decision",
+    "check_turn_hold",
     "velocity_table",
 ]

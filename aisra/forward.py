@@ -402,6 +402,7 @@ class RideThrough:
         d = self.controller.step(pred, self.geometry)
         k = self.config.speed_scale
         d = d._replace(linear=d.linear * k, angular=d.angular * k)
+        self.controller.sent(d.linear, d.angular)  # what goes out, for the memory of turns
         self.last_blind = pred
         self._next = self.model.step(pred, d.linear, d.angular)
         self.steps += 1

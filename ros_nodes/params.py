@@ -198,8 +198,8 @@ TABLE: tuple[ParamSpec, ...] = (
     ParamSpec(
         "turn_hold",
         0,
-        "scans a turn on the spot keeps its direction against a turn on the spot the other way "
-        "(0: off)",
+        "scans after a turn on the spot within which a turn on the spot the other way is turned "
+        "round (0: off)",
         limits=(0, INT64_MAX),
     ),
     ParamSpec(

@@ -7,9 +7,10 @@ A standard type that ``ros2 topic echo`` shows readably, stamped with the scan's
   predicted class's velocity, WARN when the safety layer changed it; ``message``: the class name
   (or the reason when there is no class); ``hardware_id``: the model's SHA-256.
 - ``status[0].values`` (key → value, all strings): ``class_index`` (-1: none), ``class``,
-  ``reason`` ("" / ``stop_zone`` / ``low_confidence`` / ``unusable_scan``), ``linear``,
-  ``angular`` (the command sent, exact ``repr`` floats), ``confidence``, then ``p/<class>`` for
-  each of the model's classes in output order.
+  ``reason`` ("" or one of :data:`aisra.control.REASONS`: ``stop_zone``, ``low_confidence``,
+  ``unusable_scan``, ``front_blind``, ``clearance``, ``turn_hold``; or ``unknown_frame``),
+  ``linear``, ``angular`` (the command sent, exact ``repr`` floats), ``confidence``, then
+  ``p/<class>`` for each of the model's classes in output order.
 """
 
 from __future__ import annotations

@@ -92,10 +92,12 @@ class Teleop:
         self._cmd_time = time.monotonic()
 
     def active(self) -> bool:
-        return (
-            self._cmd is not None
-            and time.monotonic() - self._cmd_time <= self.node.settings.teleop_timeout
-        )
+        if self._cmd is None:
+            return False
+        if time.monotonic() - self._cmd_time > self.node.settings.teleop_timeout:
+            self._cmd = None  # timed out: a longer teleop_timeout set later does not revive it
+            return False
+        return True
 
     def command(self, decision: Decision) -> tuple[float, float] | None:
         """The person's command for this scan (clamped, stop zone applied), or None."""

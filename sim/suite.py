@@ -248,10 +248,11 @@ def driver_specs(
         ("off", (0.0, 0.0, 0.0))
     ]
     settings = list(dict.fromkeys(front_blind)) or ["free"]
+    from aisra.control import check_turn_hold
+
     holds = list(dict.fromkeys(turn_hold)) or [0]
     for h in holds:
-        if isinstance(h, bool) or not isinstance(h, int) or h < 0:
-            raise AisraError(f"turn_hold takes integers ≥ 0 (scans), got {h!r}")
+        check_turn_hold(h)
     for fb in settings:
         if fb not in FRONT_BLIND_MODES:
             raise AisraError(f"front_blind takes {', '.join(FRONT_BLIND_MODES)}, got {fb!r}")

@@ -57,7 +57,7 @@
     clearance_memory: 0.4
     # rad/s; a blocked command that does not turn turns in place away from what blocks it (0: it stands)
     clearance_turn: 1.0
-    # scans a turn on the spot keeps its direction against a turn on the spot the other way (0: off)
+    # scans after a turn on the spot within which a turn on the spot the other way is turned round (0: off)
     turn_hold: 0
     # drive from start-up (else wait for ~/enable) (read-only)
     start_enabled: true

@@ -74,9 +74,18 @@ def test_a_turn_that_moves_is_not_held_and_does_not_hold(policy: OnnxPolicy) -> 
     assert drive(c, ["forward_left", "right"])[-1] == ("right", -1.0, "")
 
 
-def test_the_safety_layers_turns_are_held_too(policy: OnnxPolicy) -> None:
+def test_a_held_turn_does_not_renew_the_hold(policy: OnnxPolicy) -> None:
+    """A model that keeps turning the other way gets its way after turn_hold scans."""
+    c = Controller(policy, ControlConfig(turn_hold=3))
+    got = [a for _, a, _ in drive(c, ["left", "right", "right", "right", "right", "right"])]
+    assert got == [1.0, 1.0, 1.0, 1.0, -1.0, -1.0]
+    assert c.stats.turn_hold == 3
+
+
+def test_the_clearance_turn_holds_but_is_never_turned_round(policy: OnnxPolicy) -> None:
     """The clearance check's turn away (on the spot) counts as a turn that went out, and a
-    later turn the other way keeps to it; its reason stays the layer's."""
+    later turn the other way keeps to it; the check's own turn, towards the free side, is
+    never turned round, whatever turned before it."""
     config = ControlConfig(clearance_distance=0.1, clearance_memory=0.0, turn_hold=3)
     c = Controller(policy, config)
     blocked = scene("forward")
@@ -84,6 +93,20 @@ def test_the_safety_layers_turns_are_held_too(policy: OnnxPolicy) -> None:
     d = c.step(blocked, G360)
     assert (d.reason, d.linear, d.angular) == (CLEARANCE, 0.0, -1.0)
     assert drive(c, ["left"]) == [("left", -1.0, TURN_HOLD)]
+    c = Controller(policy, config)
+    assert drive(c, ["left"]) == [("left", 1.0, "")]
+    d = c.step(blocked, G360)  # right after a left turn: still away from the return
+    assert (d.reason, d.linear, d.angular) == (CLEARANCE, 0.0, -1.0)
+    assert c.stats.turn_hold == 0
+
+
+def test_reconfigure_keeps_the_memory_of_turns(policy: OnnxPolicy) -> None:
+    c = Controller(policy, ControlConfig(turn_hold=0))
+    drive(c, ["left"])
+    c.reconfigure(ControlConfig(turn_hold=3))  # the left turn that just went out counts
+    assert drive(c, ["right"]) == [("right", 1.0, TURN_HOLD)]
+    c.reconfigure(ControlConfig(turn_hold=0))
+    assert drive(c, ["right"]) == [("right", -1.0, "")]
 
 
 def test_a_persons_command_is_what_is_kept(policy: OnnxPolicy) -> None:
@@ -110,3 +133,26 @@ def test_reset_and_unusable_scans(policy: OnnxPolicy) -> None:
 def test_turn_hold_must_be_a_count(policy: OnnxPolicy, bad: object) -> None:
     with pytest.raises(AisraError, match="turn_hold must be an integer ≥ 0"):
         Controller(policy, ControlConfig(turn_hold=bad))  # type: ignore[arg-type]
+
+
+def test_a_blind_step_counts_with_its_scaled_speed(policy: OnnxPolicy) -> None:
+    """Riding through a dropout at blind_speed_scale 0, the predicted scan's left turn did not
+    go out (0, 0 did): the next real scan's right turn is not held against it."""
+    from aisra.forward import RideConfig, RideThrough
+
+    class Predicts:
+        beams, period, range_max, kind = 360, 0.2, G360.range_max, "scripted"
+
+        def reset(self) -> None:
+            pass
+
+        def step(self, ranges: object, linear: float, angular: float) -> npt.NDArray[np.float32]:
+            return scene("left")
+
+    c = Controller(policy, ControlConfig(turn_hold=3))
+    ride = RideThrough(Predicts(), c, RideConfig(1.0, 0.0))
+    ride.on_real(scene("forward"), 0.15, 0.0, now=0.0)
+    d = ride.tick(0.2)
+    assert d is not None and not isinstance(d, str)
+    assert (d.class_name, d.linear, d.angular) == ("left", 0.0, 0.0)
+    assert drive(c, ["right"]) == [("right", -1.0, "")]

@@ -89,7 +89,6 @@ def answered(
     send: Callable[[], None],
     scan: np.ndarray,
     expected: tuple[float, float],
-    tol: float = 1e-6,
 ) -> None:
     """Send the person's command and then a scan until the node answers ``expected``.
 
@@ -100,7 +99,7 @@ def answered(
     def reply() -> bool | None:
         send()
         got = client.request(scan, G, timeout=TIMEOUT).command
-        return (got.linear, got.angular) == pytest.approx(expected, abs=tol) or None
+        return (got.linear, got.angular) == pytest.approx(expected, abs=1e-6) or None
 
     client.wait_for(reply, TIMEOUT, f"the command {expected}")
 
@@ -197,7 +196,7 @@ def test_teleop_is_forwarded_and_corrections_change_the_class(
         client.spin(0.05)
 
     # A command beyond the clamps is clamped; the person's command is what the node publishes.
-    answered(client, lambda: person(0.0, 50.0), HOLD, (0.0, 2.84), tol=0.1)
+    answered(client, lambda: person(0.0, 50.0), HOLD, (0.0, 2.84))  # max_angular
     answered(client, lambda: person(lin, ang), HOLD, (lin, ang))
     client.set_enabled(True)  # start the memory afresh, as the person takes over
     for _ in range(30):
@@ -286,22 +285,31 @@ def test_stop_zone_twist_mux_mode_and_the_joystick(node: NodeProcess, client: Sc
     # /joy: only while the dead-man button (2) is held; full deflection is max_linear. The
     # person's command holds far longer than the test waits, so only the release can end it.
     assert client.set_parameters({"teleop_timeout": 60.0}) == [(True, "")]
-
-    def stick(button: int, linear_axis: float, angular_axis: float) -> None:
-        m = Joy()
-        m.buttons = [0, 0, button]
-        m.axes = [angular_axis, linear_axis]
-        joy.publish(m)
-        client.spin(0.05)
-
-    answered(client, lambda: stick(1, 0.5, -1.0), HOLD, (0.11, -2.84))
-
-    def models_command() -> bool | None:
-        stick(0, 0.5, -1.0)  # released: the model drives again
+    try:
+        # The person's last Twist timed out above: a longer timeout set now does not revive it.
         reply = client.request(HOLD, G, timeout=TIMEOUT)
         pred = client.prediction_for(reply.stamp_ns, TIMEOUT)
-        return (reply.command.linear, reply.command.angular) == (pred.linear, pred.angular) or None
+        assert (reply.command.linear, reply.command.angular) == (pred.linear, pred.angular)
 
-    client.wait_for(models_command, TIMEOUT, "the model's command after the release")
-    assert diagnostics(client)["teleop_active"] == "false"
-    assert client.set_parameters({"teleop_timeout": TELEOP_TIMEOUT}) == [(True, "")]
+        def stick(button: int, linear_axis: float, angular_axis: float) -> None:
+            m = Joy()
+            m.buttons = [0, 0, button]
+            m.axes = [angular_axis, linear_axis]
+            joy.publish(m)
+            client.spin(0.05)
+
+        answered(client, lambda: stick(1, 0.5, -1.0), HOLD, (0.11, -2.84))
+
+        def models_command() -> bool | None:
+            stick(0, 0.5, -1.0)  # released: the model drives again
+            reply = client.request(HOLD, G, timeout=TIMEOUT)
+            pred = client.prediction_for(reply.stamp_ns, TIMEOUT)
+            return (reply.command.linear, reply.command.angular) == (
+                pred.linear,
+                pred.angular,
+            ) or None
+
+        client.wait_for(models_command, TIMEOUT, "the model's command after the release")
+        assert diagnostics(client)["teleop_active"] == "false"
+    finally:
+        assert client.set_parameters({"teleop_timeout": TELEOP_TIMEOUT}) == [(True, "")]

@@ -59,7 +59,7 @@ def test_one_model_driver_per_turn_hold(tmp_path: Path) -> None:
         ("model[clear=0.1,hold=3]", 3),
     ]
     assert [make_driver(s, 0).controller.config.turn_hold for s in specs] == [0, 3]
-    with pytest.raises(AisraError, match="turn_hold takes integers"):
+    with pytest.raises(AisraError, match="turn_hold must be an integer"):
         driver_specs([str(SECTOR_MODEL)], [], ["free"], ["off"], [-1])
     argv = ["suite", "--model", str(SECTOR_MODEL), "--drivers", "", "--worlds", "corridor"]
     argv += ["--runs", "1", "--minutes", "0.2", "--jobs", "1", "-o", str(tmp_path), "--quiet"]
