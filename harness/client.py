@@ -52,6 +52,8 @@ from ros_nodes.prediction import PREDICTION_NAME, Prediction, read_prediction
 
 T = TypeVar("T")
 NODE = f"/{NODE_NAME}"
+# s before the first scan after wait_connected is sent again (see ScanClient.request)
+FIRST_CONTACT_RETRY = 2.0
 
 
 @dataclass(frozen=True)
@@ -136,6 +138,7 @@ class ScanClient:
         self.predictions: dict[int, Prediction] = {}
         self.diagnostics: list[dict[str, str]] = []
         self._last_stamp = 0
+        self._answered = False  # the node answered a scan since wait_connected
         reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
         self.scan_pub = self.node.create_publisher(LaserScan, scan_topic, 10)
         self.cmd_sub = self.node.create_subscription(
@@ -172,6 +175,7 @@ class ScanClient:
         if msg.status and msg.status[0].name == PREDICTION_NAME:
             p = read_prediction(msg)
             self.predictions[p.stamp_ns] = p
+            self._answered = True
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
@@ -215,6 +219,7 @@ class ScanClient:
             return True if ok else None
 
         self.wait_for(connected, timeout, "the node's topics")
+        self._answered = False
 
     # -- talking to the node ---------------------------------------------------------------
 
@@ -285,9 +290,28 @@ class ScanClient:
         timeout: float = 10.0,
         frame_id: str = "base_scan",
     ) -> Reply:
-        """Publish one scan (from ``frame_id``) and wait for the command that answers it."""
+        """Publish one scan (from ``frame_id``) and wait for the command that answers it.
+
+        The first scan after :meth:`wait_connected` is sent again every
+        :data:`FIRST_CONTACT_RETRY` s until the node answers one: our publisher counts the
+        node's subscription as soon as it has discovered it, but the node's best-effort
+        subscription drops what comes before it has discovered our publisher in turn.
+        """
         stamp, sent = self.publish_scan(ranges, geometry, stamp_ns, frame_id)
-        return self.command_for(stamp, sent, timeout)
+        deadline = time.monotonic() + timeout
+        while not self._answered:
+            left = deadline - time.monotonic()
+            try:
+                self.wait_for(
+                    lambda: True if self._answered else None,
+                    min(FIRST_CONTACT_RETRY, max(left, 0.0)),
+                    f"an answer to the first scan {stamp}",
+                )
+            except TimeoutError:
+                if time.monotonic() >= deadline:
+                    raise
+                stamp, sent = self.publish_scan(ranges, geometry, stamp_ns, frame_id)
+        return self.command_for(stamp, sent, max(deadline - time.monotonic(), 0.0) + 1e-3)
 
     def clear(self) -> None:
         """Forget the commands, predictions and diagnostics collected so far."""
