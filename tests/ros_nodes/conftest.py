@@ -12,6 +12,7 @@ import ros_nodes
 from aisra.policy import OnnxPolicy
 
 CONFIG_YAML = Path(ros_nodes.__file__).resolve().parent / "config" / "aisra.yaml"
+SECTOR_MODEL = Path(__file__).resolve().parents[1] / "fixtures" / "sector_model"
 
 
 @pytest.fixture(scope="session")
@@ -38,6 +39,20 @@ def synthetic_model(
 @pytest.fixture(scope="session")
 def synthetic_policy(synthetic_model: Path) -> OnnxPolicy:
     return OnnxPolicy(synthetic_model)
+
+
+@pytest.fixture(scope="module")
+def sector_node(config_yaml: Path, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Any]:
+    """The node with its shipped parameters on the committed sector model
+    (``tests/fixtures/sector_model``) and a 60 s watchdog, for a module whose ``node`` it is."""
+    from harness.process import NodeProcess
+
+    with NodeProcess(
+        params_file=config_yaml,
+        params={"model_dir": SECTOR_MODEL, "scan_timeout": 60.0},
+        log_dir=tmp_path_factory.mktemp("ros-log"),
+    ) as n:
+        yield n
 
 
 @pytest.fixture(scope="module")

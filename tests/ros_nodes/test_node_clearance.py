@@ -12,8 +12,6 @@ set live: ``left``'s scene gives (0, +1) rad/s, ``right``'s (0, −1).
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -28,19 +26,13 @@ from harness.client import Reply, ScanClient  # noqa: E402
 from harness.process import NodeProcess  # noqa: E402
 from harness.synthetic import canonical_geometry, class_ranges  # noqa: E402
 
-SECTOR_MODEL = Path(__file__).resolve().parents[1] / "fixtures" / "sector_model"
 G360 = canonical_geometry(360)
 TIMEOUT = 10.0
 
 
 @pytest.fixture(scope="module")
-def node(config_yaml: Path, tmp_path_factory: pytest.TempPathFactory) -> Iterator[NodeProcess]:
-    with NodeProcess(
-        params_file=config_yaml,
-        params={"model_dir": SECTOR_MODEL, "scan_timeout": 60.0},
-        log_dir=tmp_path_factory.mktemp("ros-log"),
-    ) as n:
-        yield n
+def node(sector_node: NodeProcess) -> NodeProcess:
+    return sector_node
 
 
 def scene(beam45: float | None = None) -> np.ndarray:

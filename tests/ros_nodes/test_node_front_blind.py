@@ -9,8 +9,6 @@ live from this process and acting on the next scan.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -25,20 +23,14 @@ from harness.client import Reply, ScanClient  # noqa: E402
 from harness.process import NodeProcess  # noqa: E402
 from harness.synthetic import canonical_geometry, class_ranges  # noqa: E402
 
-SECTOR_MODEL = Path(__file__).resolve().parents[1] / "fixtures" / "sector_model"
 G360 = canonical_geometry(360)
 FRONT = np.r_[330:360, 0:31]  # the 61 beams within ±30° of ahead
 TIMEOUT = 10.0
 
 
 @pytest.fixture(scope="module")
-def node(config_yaml: Path, tmp_path_factory: pytest.TempPathFactory) -> Iterator[NodeProcess]:
-    with NodeProcess(
-        params_file=config_yaml,
-        params={"model_dir": SECTOR_MODEL, "scan_timeout": 60.0},
-        log_dir=tmp_path_factory.mktemp("ros-log"),
-    ) as n:
-        yield n
+def node(sector_node: NodeProcess) -> NodeProcess:
+    return sector_node
 
 
 def blind(invalid: int = 61) -> np.ndarray:
