@@ -125,7 +125,8 @@ def gap_stats(stamps: npt.NDArray[np.int64]) -> tuple[float | None, float | None
     if len(stamps) < 2:
         return None, None
     d = np.diff(np.sort(np.asarray(stamps, dtype=np.int64)))
-    return round(float(np.median(d)) / 1e9, 4), round(float(d.max()) / 1e9, 4)
+    median_ns = float(np.median(d.astype(np.float64)))
+    return round(median_ns / 1e9, 4), round(float(d.max()) / 1e9, 4)
 
 
 def gaps(label_stamps: npt.NDArray[np.int64], scan_stamps: npt.NDArray[np.int64]) -> Gaps:

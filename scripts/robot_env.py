@@ -2,7 +2,8 @@
 """The robot's Python environment from the package index, and its aarch64 wheels.
 
     python3 scripts/robot_env.py venv --distro jazzy --python 3.10   # prints the venv's python
-    python3 scripts/robot_env.py requirements --distro kilted        # what goes into it
+    python3 scripts/robot_env.py requirements --distro kilted --python 3.12  # its pins
+    python3 scripts/robot_env.py test --distro floor                 # the oldest numpy + ort
     python3 scripts/robot_env.py test --distro kilted --python 3.12  # the robot's tests in it
     AISRA_NODE_EXECUTOR=events python3 scripts/robot_env.py test --distro kilted --python 3.12
     python3 scripts/robot_env.py wheels                              # aarch64 wheels for all
@@ -10,12 +11,17 @@
 ``venv`` makes ``ROOT/<distro>-py<X.Y>/`` (ROOT: ``$AISRA_ROBOT_ROOT`` or ``.venv-robot/`` in the
 repository) holding only what the node needs at run time: numpy, onnxruntime and ROS
 ``<distro>``'s rclpy and message packages (the ``ros-<distro>-*`` wheels), plus pytest to run
-the node's tests in it. No torch, pandas, scikit-learn, scipy, matplotlib. colcon
-(``colcon-common-extensions``) goes beside it with ``pip install --target ROOT/colcon-py<X.Y>``:
+the node's tests in it. No torch, pandas, scikit-learn, scipy, matplotlib. It installs from its
+lock, ``lock/robot-<distro>-py<X.Y>.txt`` (``scripts/lock.py`` writes it from the lists below
+and pyproject's base dependencies), with pip's ``--require-hashes``. ``--distro floor`` is the
+core alone (no ROS, no colcon) on the oldest numpy and onnxruntime pyproject allows
+(``lock/robot-floor-py3.10.txt``): ``test`` runs the core's tests there. colcon
+(``colcon-common-extensions``, ``lock/colcon-py<X.Y>.txt``) goes beside it with
+``pip install --target ROOT/colcon-py<X.Y>``:
 a build tool, not part of the venv; run it as ``PYTHONPATH=ROOT/colcon-py<X.Y>
 ROOT/<distro>-py<X.Y>/bin/python -m colcon build``, so the executables it installs start with the
 venv's interpreter, as apt's colcon and ``/usr/bin/python3`` do on a robot. A stamp holding the
-requirements makes a second run reuse the venv; ``--force`` rebuilds it.
+locks makes a second run reuse the venv; ``--force`` rebuilds it.
 
 ``test`` makes (or reuses) the venv and runs :data:`ROBOT_TESTS` in it with pytest: the colcon
 build, install tree and DDS run of ``tests/robot/test_robot_install.py``, and the node's own tests
@@ -23,7 +29,7 @@ that need nothing but the robot's libraries (safety layer, policy, parameters, m
 arguments go to pytest. ``AISRA_NODE_EXECUTOR`` (``single`` or ``events``) passes through: the
 harness starts every node with it as the ``executor`` parameter.
 
-``wheels`` resolves every pip dependency of the robot for aarch64 (``pip download --platform
+``wheels`` resolves the locked pins of the robot venvs for aarch64 (``pip download --platform
 manylinux_2_XX_aarch64 --only-binary=:all: --python-version 3.10|3.12``): Ubuntu 22.04's glibc
 2.35 with Python 3.10 (JetPack 6, where ROS Humble comes from apt and only numpy and
 onnxruntime come from pip) and Ubuntu 24.04's glibc 2.39 with Python 3.12 (JetPack 7 or a Noble
@@ -47,8 +53,7 @@ import tempfile
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-# What the node imports beyond the standard library and the ROS packages (pyproject's ranges).
-RUNTIME = ["numpy>=1.24,<3", "onnxruntime>=1.17,<2"]
+LOCK_DIR = REPO / "lock"
 # The ROS packages the node imports (rclpy brings rcl_interfaces, builtin_interfaces,
 # rosgraph_msgs), and the DDS layer.
 ROS_PACKAGES = [
@@ -64,6 +69,11 @@ TEST_TOOLS = ["pytest>=8", "pytest-timeout>=2.2"]
 # `setup.py install` needs it (apt's python3-setuptools on a robot).
 BUILD_TOOLS = ["colcon-common-extensions", "setuptools"]
 DISTROS = ("jazzy", "kilted")
+# The robot venvs that have a lock (scripts/lock.py): (distro, Python).
+ROBOT_VENVS = (("jazzy", "3.10"), ("kilted", "3.12"))
+# The floor venv: numpy and onnxruntime at the lowest releases pyproject allows, no ROS.
+FLOOR = "floor"
+FLOOR_PYTHON = "3.10"
 # Libraries of the desktop side that must never be in the robot's environment.
 DESKTOP = ("torch", "pandas", "scikit-learn", "scipy", "matplotlib")
 # The tests that run in a robot venv (from the repository root, with its pytest settings).
@@ -80,6 +90,8 @@ ROBOT_TESTS = [
     "tests/ros_nodes/test_node_packaging.py",
     "tests/ros_nodes/test_node_executor.py",
 ]
+# What runs in the floor venv: the core's tests (no ROS there).
+FLOOR_TESTS = [t for t in ROBOT_TESTS if t.startswith("tests/aisra/")]
 # (label, Python version, highest glibc): the targets of `wheels`.
 AARCH64_TARGETS = [
     ("JetPack 6 (Ubuntu 22.04, Humble from apt)", "3.10", 35),
@@ -97,8 +109,29 @@ def ros_requirements(distro: str) -> list[str]:
     return [f"ros-{distro}-{p}" for p in ROS_PACKAGES]
 
 
-def robot_requirements(distro: str) -> list[str]:
-    return [*RUNTIME, *ros_requirements(distro)]
+def lock_file(name: str) -> Path:
+    """``lock/NAME.txt`` (made by scripts/lock.py); exits saying which exist when it does not."""
+    path = LOCK_DIR / f"{name}.txt"
+    if not path.is_file():
+        have = ", ".join(sorted(p.stem for p in LOCK_DIR.glob("*.txt"))) or "none"
+        raise SystemExit(f"{path}: no such lock (have: {have}); add it to scripts/lock.py")
+    return path
+
+
+def robot_lock(distro: str, version: str) -> Path:
+    """The lock of the robot venv ``distro`` (or :data:`FLOOR`) on Python ``version``."""
+    if distro != FLOOR:
+        ros_requirements(distro)  # a known distro
+    return lock_file(f"robot-{distro}-py{version}")
+
+
+def pins(lock: Path) -> list[str]:
+    """The ``name==version`` lines of ``lock``, without their hashes and markers."""
+    out = []
+    for line in lock.read_text().splitlines():
+        if line and not line[0].isspace() and not line.startswith("#") and "==" in line:
+            out.append(line.split(";")[0].split(" ")[0].strip())
+    return out
 
 
 def find_python(version: str | None) -> str:
@@ -138,7 +171,8 @@ def run(cmd: list[str], log: Path) -> None:
 
 
 def make_venv(distro: str, python: str | None, force: bool = False) -> Path:
-    """The robot venv of ``distro`` (made or reused) and its colcon beside it; its python."""
+    """The robot venv of ``distro`` (made or reused) from its lock, and colcon beside it from
+    its own (not for :data:`FLOOR`, which runs no node); its python."""
     exe = find_python(python)
     version = subprocess.run(
         [exe, "-c", "import sys; print('%d.%d' % sys.version_info[:2])"],
@@ -149,7 +183,9 @@ def make_venv(distro: str, python: str | None, force: bool = False) -> Path:
     root = root_dir()
     venv = root / f"{distro}-py{version}"
     colcon = root / f"colcon-py{version}"
-    wanted = "\n".join([*robot_requirements(distro), *TEST_TOOLS, "--", *BUILD_TOOLS]) + "\n"
+    lock = robot_lock(distro, version)
+    colcon_lock = None if distro == FLOOR else lock_file(f"colcon-py{version}")
+    wanted = lock.read_text() + "--\n" + (colcon_lock.read_text() if colcon_lock else "")
     stamp = venv / ".aisra-robot-stamp"
     py = venv / "bin" / "python"
     if not force and stamp.is_file() and stamp.read_text() == wanted and py.exists():
@@ -161,9 +197,9 @@ def make_venv(distro: str, python: str | None, force: bool = False) -> Path:
     log.write_text("")
     run([exe, "-m", "venv", str(venv)], log)
     pip = [str(py), "-m", "pip", "--disable-pip-version-check", "install", "--quiet"]
-    run([*pip, "--upgrade", "pip"], log)
-    run([*pip, *robot_requirements(distro), *TEST_TOOLS], log)
-    run([*pip, "--target", str(colcon), *BUILD_TOOLS], log)
+    run([*pip, "--require-hashes", "-r", str(lock)], log)
+    if colcon_lock:
+        run([*pip, "--require-hashes", "--target", str(colcon), "-r", str(colcon_lock)], log)
     stamp.write_text(wanted)
     return py
 
@@ -197,7 +233,8 @@ def run_tests(distro: str, python: str | None, pytest_args: list[str]) -> int:
     env = clean_environment()
     env.update(AISRA_ROBOT_COLCON=str(colcon_path(py)), AISRA_ROBOT_DISTRO=distro)
     env["PATH"] = f"{py.parent}{os.pathsep}{env.get('PATH', '')}"
-    cmd = [str(py), "-m", "pytest", "-p", "no:cacheprovider", *ROBOT_TESTS, *pytest_args]
+    tests = FLOOR_TESTS if distro == FLOOR else ROBOT_TESTS
+    cmd = [str(py), "-m", "pytest", "-p", "no:cacheprovider", *tests, *pytest_args]
     print("$", " ".join(cmd), flush=True)
     return subprocess.run(cmd, cwd=REPO, env=env).returncode
 
@@ -213,9 +250,11 @@ def check_wheels(pip_python: str) -> int:
     """``wheels``: resolve each target's requirements for aarch64; 0 if all resolve."""
     cases: list[tuple[str, str, int, list[str], bool]] = []
     for label, version, glibc in AARCH64_TARGETS:
-        cases.append((f"{label}: numpy + onnxruntime", version, glibc, RUNTIME, True))
-        for distro in DISTROS:
-            reqs = robot_requirements(distro)
+        locked = [(d, robot_lock(d, py)) for d, py in ROBOT_VENVS if py == version]
+        runtime = [p for p in pins(locked[0][1]) if p.split("==")[0] in ("numpy", "onnxruntime")]
+        cases.append((f"{label}: numpy + onnxruntime", version, glibc, runtime, True))
+        for distro, lock in locked:
+            reqs = pins(lock)
             cases.append((f"{label}: ROS {distro} from pip", version, glibc, reqs, False))
     failed = 0
     for label, version, glibc, reqs, required in cases:
@@ -247,28 +286,33 @@ def check_wheels(pip_python: str) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    floor_help = f"{FLOOR}: no ROS, numpy and onnxruntime at their lowest allowed releases"
     sub = parser.add_subparsers(dest="command", required=True)
     v = sub.add_parser("venv", help="make (or reuse) the robot venv; print its python")
-    v.add_argument("--distro", choices=DISTROS, default="jazzy")
+    v.add_argument("--distro", choices=(*DISTROS, FLOOR), default="jazzy", help=floor_help)
     v.add_argument("--python", help="e.g. 3.10 (default: this interpreter)")
     v.add_argument("--force", action="store_true", help="rebuild even if up to date")
-    r = sub.add_parser("requirements", help="print the robot's pip requirements")
-    r.add_argument("--distro", choices=DISTROS, default="jazzy")
+    r = sub.add_parser("requirements", help="print the robot venv's pins (from its lock)")
+    r.add_argument("--distro", choices=(*DISTROS, FLOOR), default="jazzy", help=floor_help)
+    r.add_argument("--python", help="e.g. 3.10")
     t = sub.add_parser("test", help="run the robot's tests in the robot venv")
-    t.add_argument("--distro", choices=DISTROS, default="jazzy")
+    t.add_argument("--distro", choices=(*DISTROS, FLOOR), default="jazzy", help=floor_help)
     t.add_argument("--python", help="e.g. 3.10 (default: this interpreter)")
     sub.add_parser("wheels", help="check aarch64 wheels of every robot-side pip dependency")
     args, extra = parser.parse_known_args(argv)
+    if args.command in ("venv", "test") and args.distro == FLOOR and args.python is None:
+        args.python = FLOOR_PYTHON
     if extra and args.command != "test":
         parser.error(f"unrecognized arguments: {' '.join(extra)}")
     if args.command == "venv":
         py = make_venv(args.distro, args.python, args.force)
         print(py)
-        print(colcon_path(py))
+        if args.distro != FLOOR:
+            print(colcon_path(py))
     elif args.command == "test":
         return run_tests(args.distro, args.python, extra)
     elif args.command == "requirements":
-        print("\n".join(robot_requirements(args.distro)))
+        print("\n".join(pins(robot_lock(args.distro, args.python or FLOOR_PYTHON))))
     else:
         return check_wheels(sys.executable)
     return 0

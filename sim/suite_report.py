@@ -257,8 +257,8 @@ def build_report(
     speed: dict[str, Any] = {}
     for n in names:
         mine = [r for r in runs if r["driver"] == n]
-        w = sum(r["wall_s"] for r in mine)
-        speed[n] = None if w <= 0 else round(sum(r["elapsed_s"] for r in mine) / w, 1)
+        wall = sum(r["wall_s"] for r in mine)
+        speed[n] = None if wall <= 0 else round(sum(r["elapsed_s"] for r in mine) / wall, 1)
     public_runs = [
         {k: v for k, v in r.items() if k not in ("trajectory", "segments")} for r in runs
     ]

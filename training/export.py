@@ -28,6 +28,14 @@ from training.nets import ExportGraph
 INPUT_NAME = "ranges"
 OUTPUT_NAME = "probabilities"
 FEATURES_NAME = "features"  # the MLP's last hidden layer, the input of aisra.readout
+# What the oldest onnxruntime that pyproject allows (1.17) loads: ONNX IR 9 and the default
+# domain's opsets up to 20. Every exported graph is made for it (:func:`for_oldest_runtime`), so
+# a robot whose onnxruntime is a board's older build still runs our models. onnxruntime 1.17
+# refuses IR 10 ("Unsupported model IR version: 10, max supported IR version: 9"), which is what
+# the dynamo exporter writes; nothing of IR 10 (4-bit types, function overloads) is used.
+ONNX_IR_VERSION = 9
+ONNX_OPSET = 20
+_IR10_TYPES = (21, 22)  # TensorProto UINT4, INT4
 
 
 def software_versions() -> dict[str, str]:
@@ -65,13 +73,41 @@ def torch_to_onnx(
             input_names=input_names,
             output_names=output_names,
             dynamic_shapes=dynamic_shapes,
+            opset_version=ONNX_OPSET,
             dynamo=True,
             verbose=False,
         )
         assert program is not None
         program.save(buf)  # type: ignore[arg-type]
     quiet.setLevel(level)
-    return buf.getvalue()
+    return for_oldest_runtime(buf.getvalue())
+
+
+def for_oldest_runtime(data: bytes) -> bytes:
+    """``data`` as a model the oldest allowed onnxruntime loads: IR :data:`ONNX_IR_VERSION`,
+    opset at most :data:`ONNX_OPSET`. Raises :class:`ModelError` where the graph needs more."""
+    import onnx
+
+    model = onnx.load_from_string(data)
+    name = model.graph.name or "the exported graph"
+    for imp in model.opset_import:
+        if imp.domain in ("", "ai.onnx") and imp.version > ONNX_OPSET:
+            raise ModelError(
+                f"{name}: opset {imp.version} is newer than {ONNX_OPSET}, the newest that "
+                "onnxruntime 1.17 (the oldest this project allows) runs"
+            )
+    for fn in model.functions:
+        if fn.overload or len(fn.value_info):
+            raise ModelError(f"{name}: function {fn.name!r} uses IR 10 (overload, value_info)")
+    typed = [*model.graph.input, *model.graph.output, *model.graph.value_info]
+    elem_types = [t.data_type for t in model.graph.initializer]
+    elem_types += [v.type.tensor_type.elem_type for v in typed]
+    if any(t in _IR10_TYPES for t in elem_types):
+        raise ModelError(f"{name}: a 4-bit tensor type needs IR 10")
+    model.ir_version = min(model.ir_version, ONNX_IR_VERSION)
+    onnx.checker.check_model(model)
+    out: bytes = model.SerializeToString()
+    return out
 
 
 def onnx_bytes(graph: nn.Module, beams: int, features: bool = False) -> bytes:
@@ -230,6 +266,7 @@ def torch_probabilities(
 __all__ = [
     "artifact_meta",
     "export_artifact",
+    "for_oldest_runtime",
     "logit_margin",
     "onnx_bytes",
     "output_layer",

@@ -4,7 +4,9 @@ Each case is a ROS distribution from the package index on a Python version a rob
 Jazzy on Python 3.10 (Ubuntu 22.04's, as on JetPack 6 with Humble; Humble itself is not on the
 package index) and Kilted on Python 3.12 (Ubuntu 24.04's), and Kilted again with the node on
 rclpy's events executor (``-events``: ``AISRA_NODE_EXECUTOR=events``, which the harness passes
-to every node it starts as ``-p executor:=events``). ``AISRA_ROBOT_ENVS`` picks others
+to every node it starts as ``-p executor:=events``). ``floor-3.10`` is the core alone on the
+oldest numpy and onnxruntime that pyproject allows (its tests only: no ROS there). Each venv
+installs from its lock (``lock/robot-*.txt``). ``AISRA_ROBOT_ENVS`` picks others
 (``"jazzy-3.12 kilted-3.12 jazzy-3.10-events"``). ``scripts/robot_env.py`` makes the venv
 (numpy, onnxruntime, ROS rclpy and messages, pytest; colcon beside it) and runs its
 ``ROBOT_TESTS`` there: the colcon build and DDS run of ``test_robot_install.py`` and the node's
@@ -17,8 +19,8 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-import time
 import xml.etree.ElementTree as ET
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -27,7 +29,8 @@ from harness.process import EXECUTOR_ENV
 
 REPO = Path(__file__).resolve().parents[2]
 SCRIPT = REPO / "scripts" / "robot_env.py"
-ENVS = os.environ.get("AISRA_ROBOT_ENVS", "jazzy-3.10 kilted-3.12 kilted-3.12-events").split()
+DEFAULT_ENVS = "jazzy-3.10 kilted-3.12 kilted-3.12-events floor-3.10"
+ENVS = os.environ.get("AISRA_ROBOT_ENVS", DEFAULT_ENVS).split()
 
 pytestmark = [
     pytest.mark.robot,
@@ -38,21 +41,10 @@ pytestmark = [
 ]
 
 
-def robot_venv(distro: str, python: str) -> None:
-    """Make (or reuse) the venv; skip the test if its packages cannot be installed."""
-    t0 = time.monotonic()
-    cmd = [sys.executable, str(SCRIPT), "venv", "--distro", distro, "--python", python]
-    out = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
-    if out.returncode != 0:
-        reason = f"robot venv {distro}-py{python} could not be made: {out.stderr.strip()[-600:]}"
-        if os.environ.get("AISRA_REQUIRE_ROBOT") == "1":
-            pytest.fail(reason)
-        pytest.skip(reason)
-    print(f"robot venv {distro}-py{python}: {time.monotonic() - t0:.0f} s")
-
-
 @pytest.mark.parametrize("env", ENVS)
-def test_robot_tests_pass_in_the_robot_venv(env: str, tmp_path: Path) -> None:
+def test_robot_tests_pass_in_the_robot_venv(
+    env: str, tmp_path: Path, robot_venv: Callable[[str, str], Path]
+) -> None:
     distro, python, *executor = env.split("-")
     robot_venv(distro, python)
     report = tmp_path / "report.xml"
@@ -69,7 +61,11 @@ def test_robot_tests_pass_in_the_robot_venv(env: str, tmp_path: Path) -> None:
     )
     tail = (out.stdout + out.stderr)[-6000:]
     assert out.returncode == 0, tail
-    cases = ET.parse(report).getroot().iter("testcase")
+    cases = list(ET.parse(report).getroot().iter("testcase"))
+    if distro == "floor":  # the core's tests on the oldest numpy and onnxruntime allowed
+        ran = [c for c in cases if c.find("skipped") is None]
+        assert len(ran) >= 50, tail
+        return
     install = [c for c in cases if c.get("classname", "").endswith("test_robot_install")]
     assert len(install) >= 10, tail
     skipped = [c.get("name") for c in install if c.find("skipped") is not None]
