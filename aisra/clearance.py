@@ -40,34 +40,13 @@ import math
 import numpy as np
 import numpy.typing as npt
 
-from aisra.errors import AisraError
 from aisra.forward import motion_over
 from aisra.mounting import base_points
 from aisra.scan import ScanGeometry, valid_returns
 
 CLEARANCE = "clearance"  # a Decision's reason
-DEFAULT_CLEARANCE_DISTANCE = 0.0  # m of travel checked ahead (0: off)
-DEFAULT_CLEARANCE_HALF_WIDTH = 0.125  # m: the Burger's 0.105 m footprint + 0.02 m
-DEFAULT_CLEARANCE_MEMORY = 0.4  # s a valid return is remembered (0: the current scan only)
-DEFAULT_CLEARANCE_TURN = 1.0  # rad/s turning away when a straight command is blocked (0: stand)
 DEFAULT_SCAN_PERIOD = 0.2  # s between scans when the caller gives no stamps (LDS-01, 5 Hz)
 SWEEP_POSES = 4  # poses along the commanded arc at least, besides the current one
-MAX_MEMORY = 2.0  # s; longer would trust dead reckoning from commands too far
-
-
-def check_clearance(
-    distance: object, half_width: object, memory: object, turn: object = 0.0
-) -> None:
-    """Raise :class:`AisraError` naming the first clearance setting that cannot be used."""
-    for name, v, high in (
-        ("clearance_distance", distance, 1.0),
-        ("clearance_half_width", half_width, 0.5),
-        ("clearance_memory", memory, MAX_MEMORY),
-        ("clearance_turn", turn, 10.0),
-    ):
-        ok = isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
-        if not ok or not 0.0 <= float(v) <= high:  # type: ignore[arg-type]
-            raise AisraError(f"{name} must be a number in [0, {high:g}], got {v!r}")
 
 
 class Clearance:
@@ -160,12 +139,7 @@ def reach_of(distance: float, half_width: float) -> float:
 
 __all__ = [
     "CLEARANCE",
-    "DEFAULT_CLEARANCE_DISTANCE",
-    "DEFAULT_CLEARANCE_HALF_WIDTH",
-    "DEFAULT_CLEARANCE_MEMORY",
-    "DEFAULT_CLEARANCE_TURN",
     "DEFAULT_SCAN_PERIOD",
     "Clearance",
-    "check_clearance",
     "reach_of",
 ]

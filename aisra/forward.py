@@ -15,10 +15,11 @@ A forward model's directory holds a ``model.json`` with one of :data:`FORWARD_KI
 policy loader refuses those kinds (:func:`aisra.artifact.ModelMeta.from_dict`), and
 :func:`load_forward` refuses a policy's.
 
-:class:`RideThrough` is the node's blind driving, free of ROS: after one scan period without a
-scan it feeds the predicted scan to the :class:`~aisra.control.Controller` (so the stop zone
-acts on the predicted ranges) at ``speed_scale``, until a real scan arrives (the first real scan
-ends blind driving) or ``horizon`` seconds of blind driving are used up; then it asks for a stop.
+:class:`RideThrough` is the node's ride-through, free of ROS: after one scan period without a
+scan it feeds the predicted scan to the :class:`~aisra.control.Controller` (source
+``predicted``, the policy's command scaled by ``speed_scale`` before the safety monitor, which
+acts on the predicted ranges), until a real scan arrives (the first real scan ends it) or
+``horizon`` seconds on predicted scans are used up; then it asks for a stop.
 Runtime imports: numpy, onnxruntime (for ``forward_esn`` only) and ``aisra``.
 """
 
@@ -37,6 +38,7 @@ from aisra.artifact import FORWARD_MODEL_KINDS, MODEL_JSON, MODEL_ONNX, sha256_f
 from aisra.atomic import write_json
 from aisra.errors import AisraError, ModelError
 from aisra.scan import TWO_PI, ScanGeometry, canonical_angles
+from aisra.settings import check_value
 
 if TYPE_CHECKING:
     from aisra.control import Controller, Decision
@@ -310,18 +312,16 @@ def canonical_geometry(beams: int, range_max: float) -> ScanGeometry:
 
 @dataclass(frozen=True)
 class RideConfig:
-    """``horizon``: s of blind driving at most (hard bound); ``speed_scale`` on both velocities;
-    ``margin``: s, how late the caller's clock ticks may be (stops that much early)."""
+    """``horizon``: s on predicted scans at most (hard bound); ``speed_scale`` on both
+    velocities; ``margin``: s, how late the caller's clock ticks may be (stops that much early)."""
 
     horizon: float = 1.0
     speed_scale: float = 0.5
     margin: float = 0.0
 
     def validate(self) -> None:
-        if not (math.isfinite(self.horizon) and self.horizon >= 0):
-            raise AisraError(f"blind_horizon must be a number of seconds ≥ 0, got {self.horizon}")
-        if not (math.isfinite(self.speed_scale) and 0 <= self.speed_scale <= 1):
-            raise AisraError(f"blind_speed_scale must be in [0, 1], got {self.speed_scale}")
+        check_value("ride_through_horizon", self.horizon)
+        check_value("ride_through_speed_scale", self.speed_scale)
 
 
 STOP = "stop"
@@ -332,9 +332,9 @@ class RideThrough:
 
     Call :meth:`on_real` after every real scan's decision (with the scan preprocessed for the
     forward model and the command sent) and :meth:`tick` often (the node: every
-    ``period / 10``). ``tick`` returns None (nothing to do), a blind :class:`Decision` to
-    publish, or :data:`STOP` once, when the horizon is used up (the caller stops as its watchdog
-    does). A blind command is only issued when it ends within the horizon
+    ``period / 10``). ``tick`` returns None (nothing to do), a :class:`Decision` on a predicted
+    scan to publish, or :data:`STOP` once, when the horizon is used up (the caller stops as its
+    watchdog does). A command on a predicted scan is only issued when it ends within the horizon
     (``now − start + period + margin ≤ horizon``).
     """
 
@@ -346,18 +346,19 @@ class RideThrough:
         self.period = float(model.period)
         self.geometry = canonical_geometry(model.beams, model.range_max)
         self.dropouts = 0
-        self.blind_steps = 0
-        self.blind_time = 0.0
+        self.ride_steps = 0
+        self.ride_time = 0.0
         self.last_real: float | None = None
-        self.blind_start: float | None = None
-        self.steps = 0  # blind steps in this dropout
+        self.ride_start: float | None = None
+        self.steps = 0  # predicted steps in this dropout
         self.done = False  # this dropout's horizon is used up (stopped)
         self._next: F32 | None = None
-        self.last_blind: F32 | None = None  # the last predicted scan driven on
+        self.last_predicted: F32 | None = None  # the last predicted scan driven on
 
     @property
-    def blind(self) -> bool:
-        return self.blind_start is not None and not self.done
+    def riding(self) -> bool:
+        """Whether it drives on predicted scans now."""
+        return self.ride_start is not None and not self.done
 
     def holds_watchdog(self, now: float) -> bool:
         """Whether the watchdog should leave the robot to the ride-through now."""
@@ -367,10 +368,10 @@ class RideThrough:
         return 0.0 <= now - self.last_real < self.period + self.config.horizon
 
     def on_real(self, ranges: npt.ArrayLike, linear: float, angular: float, now: float) -> None:
-        """A real scan arrived (it wins: blind driving ends) and ``(linear, angular)`` was sent."""
-        if self.blind_start is not None and not self.done:
-            self.blind_time += now - self.blind_start
-        self.blind_start = None
+        """A real scan arrived (it wins: the ride-through ends); ``(linear, angular)`` was sent."""
+        if self.ride_start is not None and not self.done:
+            self.ride_time += now - self.ride_start
+        self.ride_start = None
         self.done = False
         self.steps = 0
         self.last_real = now
@@ -381,46 +382,47 @@ class RideThrough:
         self.model.reset()
         self._next = None
         self.last_real = None
-        self.blind_start = None
+        self.ride_start = None
 
     def tick(self, now: float) -> Decision | str | None:
         if self.last_real is None or self.done or self._next is None:
             return None
         due = self.last_real + self.period * (self.steps + 1) - 1e-9
         h, margin = self.config.horizon, self.config.margin
-        start = self.blind_start
+        start = self.ride_start
         if start is not None and now - start + margin >= h - 1e-9:
             return self._stop(now)
         if now < due:
             return None
-        if self.blind_start is None:
-            self.blind_start = now
+        if self.ride_start is None:
+            self.ride_start = now
             self.dropouts += 1
-        if now - self.blind_start + self.period + margin > h + 1e-9:
+        if now - self.ride_start + self.period + margin > h + 1e-9:
             return self._stop(now)  # the next step would end beyond the horizon
         pred = self._next
-        d = self.controller.step(pred, self.geometry)
-        k = self.config.speed_scale
-        d = d._replace(linear=d.linear * k, angular=d.angular * k)
-        self.controller.sent(d.linear, d.angular)  # what goes out, for the memory of turns
-        self.last_blind = pred
+        from aisra.control import PREDICTED  # (aisra.control imports this module)
+
+        d = self.controller.step(
+            pred, self.geometry, source=PREDICTED, scale=self.config.speed_scale
+        )
+        self.last_predicted = pred
         self._next = self.model.step(pred, d.linear, d.angular)
         self.steps += 1
-        self.blind_steps += 1
+        self.ride_steps += 1
         return d
 
     def _stop(self, now: float) -> str:
         self.done = True
-        assert self.blind_start is not None
-        self.blind_time += now - self.blind_start
+        assert self.ride_start is not None
+        self.ride_time += now - self.ride_start
         self.controller.stop()
         return STOP
 
-    def blind_seconds(self, now: float) -> float:
+    def ride_seconds(self, now: float) -> float:
         """Blind time so far, the current dropout included."""
-        start = self.blind_start
+        start = self.ride_start
         extra = now - start if start is not None and not self.done else 0.0
-        return self.blind_time + max(0.0, extra)
+        return self.ride_time + max(0.0, extra)
 
 
 __all__ = [

@@ -20,33 +20,12 @@ first). An unusable scan leaves the count of blind scans as it is; :meth:`FrontB
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import numpy.typing as npt
 
-from aisra.errors import AisraError
 from aisra.scan import ScanGeometry, valid_returns
 
 FRONT_BLIND = "front_blind"  # a Decision's reason
-FRONT_BLIND_MODES: tuple[str, ...] = ("free", "slow", "stop")
-DEFAULT_FRONT_BLIND_SHARE = 0.8
-DEFAULT_FRONT_BLIND_SCALE = 0.5
-DEFAULT_FRONT_BLIND_SCANS = 1
-
-
-def check_front_blind(mode: object, share: object, scale: object, scans: object) -> None:
-    """Raise :class:`AisraError` naming the first front-blind setting that cannot be used."""
-    if mode not in FRONT_BLIND_MODES:
-        raise AisraError(f"front_blind must be 'free', 'slow' or 'stop', got {mode!r}")
-    for name, v in (("front_blind_share", share), ("front_blind_scale", scale)):
-        ok = isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
-        if not ok or not 0.0 <= float(v) <= 1.0:  # type: ignore[arg-type]
-            raise AisraError(f"{name} must be a number in [0, 1], got {v!r}")
-    if float(share) <= 0.0:  # type: ignore[arg-type]
-        raise AisraError(f"front_blind_share must be above 0 (a share of beams), got {share!r}")
-    if isinstance(scans, bool) or not isinstance(scans, int) or scans < 1:
-        raise AisraError(f"front_blind_scans must be an integer ≥ 1, got {scans!r}")
 
 
 def invalid_share(
@@ -79,12 +58,7 @@ class FrontBlind:
 
 
 __all__ = [
-    "DEFAULT_FRONT_BLIND_SCALE",
-    "DEFAULT_FRONT_BLIND_SCANS",
-    "DEFAULT_FRONT_BLIND_SHARE",
     "FRONT_BLIND",
-    "FRONT_BLIND_MODES",
     "FrontBlind",
-    "check_front_blind",
     "invalid_share",
 ]

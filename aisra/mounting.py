@@ -12,7 +12,8 @@ s·angle_min`` and ``angle_increment' = s·angle_increment``. Everything that wo
 (the resampler and its cache, the stop zone) works unchanged on the transformed one, computed
 once per geometry. With ``offset=True`` the geometry also carries the offset as its ray origin,
 and :func:`aisra.scan.preprocess_scan` then bins the returns by their bearing and distance from
-the base origin; :func:`nearest_ahead` is the stop zone's measure for such a geometry.
+the base origin; :func:`nearest_in` is the stop zone's and the rear check's measure for such a
+geometry.
 
 Only numpy and the standard library: the node, the extractor and the simulator share it.
 """
@@ -186,13 +187,15 @@ def base_points(
     return geometry.origin_x + ranges * rays.cos, geometry.origin_y + ranges * rays.sin
 
 
-def nearest_ahead(
-    ranges: npt.NDArray[np.float32], geometry: ScanGeometry, half_angle: float
+def nearest_in(
+    ranges: npt.NDArray[np.float32], geometry: ScanGeometry, centre: float, half_angle: float
 ) -> float:
     """Distance from the frame's origin to the nearest valid return whose bearing from the
-    origin is within ``half_angle`` of straight ahead (inf: none). One scan, vectorised."""
+    origin is within ``half_angle`` of ``centre`` (0: straight ahead, π: behind; inf: none).
+    One scan, vectorised."""
     px, py = base_points(ranges, geometry)
-    ahead = np.abs(np.arctan2(py, px)) <= half_angle + 1e-9
+    off = np.mod(np.arctan2(py, px) - centre + math.pi, TWO_PI) - math.pi
+    ahead = np.abs(off) <= half_angle + 1e-9
     ahead &= valid_returns(ranges, geometry)
     if not ahead.any():
         return math.inf
@@ -205,7 +208,7 @@ __all__ = [
     "Mounting",
     "MountingError",
     "base_points",
-    "nearest_ahead",
+    "nearest_in",
     "quaternion_matrix",
     "wrap_angle",
 ]

@@ -1,9 +1,9 @@
 """Read and replace named float32 initializers of an ONNX model, on its protobuf bytes (stdlib).
 
-Only what the adaptive readout needs (:mod:`aisra.readout`): ``ModelProto.graph`` (field 7) →
-``GraphProto.initializer`` (field 5) → ``TensorProto`` (``dims`` 1, ``data_type`` 2, ``name`` 8,
-``raw_data`` 9, ``float_data`` 4). Every other byte of the model is kept as it was, so the graph
-that onnxruntime runs is unchanged but for the replaced weights.
+Only what the adaptive readout needs (:mod:`aisra.adaptive_policy`): ``ModelProto.graph``
+(field 7) → ``GraphProto.initializer`` (field 5) → ``TensorProto`` (``dims`` 1, ``data_type``
+2, ``name`` 8, ``raw_data`` 9, ``float_data`` 4). Every other byte of the model is kept as it
+was, so the graph that onnxruntime runs is unchanged but for the replaced weights.
 
 :func:`overridable` lists named initializers as graph inputs too (``GraphProto.input``, field
 11: ``ValueInfoProto`` name 1, type 2 → ``TypeProto.tensor_type`` 1 → ``elem_type`` 1, ``shape``

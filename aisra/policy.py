@@ -214,7 +214,7 @@ class OnnxPolicy:
         return out
 
     def _run(self, outputs: list[str], feed: dict[str, npt.NDArray[np.float32]]) -> list[Any]:
-        """One onnxruntime run (a subclass may feed more, see :mod:`aisra.readout`)."""
+        """One onnxruntime run (a subclass may feed more, see :mod:`aisra.adaptive_policy`)."""
         result: list[Any] = self.session.run(outputs, feed)
         return result
 

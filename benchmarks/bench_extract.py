@@ -5,7 +5,7 @@ Writes a synthetic bag (default 365,000 LDS-01 scans of 360 beams at 5 Hz plus j
 
 - the floor: ``rosbags`` opening the bag and deserialising every scan and joystick message;
 - ``aisra-extract bag`` to CSV and to Parquet (``--match nearest``, the default), and to CSV
-  with ``--match hold`` (the latest joystick message before each scan, at most 1 s old);
+  with ``--match last`` (the latest joystick message before each scan, at most 1 s old);
 - the matching step alone, both rules on the same stamps, in this process (best of 5);
 
 and prints wall times, ratios to the floor and peak memory (max RSS of each process).
@@ -90,7 +90,7 @@ def time_matching(scans: int, repeat: int = 5) -> dict[str, dict[str, float]]:
     classes = np.repeat((np.arange(scans) // 50) % 5, 2)
     labels = pd.DataFrame({"stamp_ns": joy_ns, "class_index": classes})
     out: dict[str, dict[str, float]] = {}
-    for rule in (MatchRule("nearest", tolerance_s=0.1), MatchRule("hold", max_age_s=1.0)):
+    for rule in (MatchRule("nearest", tolerance_s=0.1), MatchRule("last", max_age_s=1.0)):
         best = math.inf
         for _ in range(repeat):
             start = time.perf_counter()
@@ -126,10 +126,10 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
 
     matching = time_matching(args.scans)
-    near, hold = matching["nearest"]["seconds"], matching["hold"]["seconds"]
+    near, last = matching["nearest"]["seconds"], matching["last"]["seconds"]
     print(
         f"matching alone, {args.scans} scans × {2 * args.scans} joystick stamps (best of 5): "
-        f"nearest {near:.3f} s, hold {hold:.3f} s ({100 * (hold / near - 1):+.0f} %)"
+        f"nearest {near:.3f} s, last {last:.3f} s ({100 * (last / near - 1):+.0f} %)"
     )
     if args.steps == "match":
         if args.json:
@@ -159,12 +159,12 @@ def main(argv: list[str] | None = None) -> int:
         "floor (rosbags read + deserialise)": [py, "-c", FLOOR_CODE, str(bag)],
         "aisra-extract bag → CSV": [*extract, "-o", str(work / "csv")],
         "aisra-extract bag → Parquet": [*extract, "-o", str(work / "pq"), "--format", "parquet"],
-        "aisra-extract bag → CSV, --match hold": [
+        "aisra-extract bag → CSV, --match last": [
             *extract,
             "-o",
-            str(work / "hold"),
+            str(work / "last"),
             "--match",
-            "hold",
+            "last",
         ],
     }
     results = {}
@@ -188,8 +188,8 @@ def main(argv: list[str] | None = None) -> int:
     pq_size = (work / "pq" / "dataset.parquet").stat().st_size
     print(f"dataset.csv {csv_size / 1e6:.0f} MB, dataset.parquet {pq_size / 1e6:.0f} MB")
     csv_s = results["aisra-extract bag → CSV"]["seconds"]
-    hold_s = results["aisra-extract bag → CSV, --match hold"]["seconds"]
-    print(f"--match hold over --match nearest, CSV end to end: {100 * (hold_s / csv_s - 1):+.1f} %")
+    last_s = results["aisra-extract bag → CSV, --match last"]["seconds"]
+    print(f"--match last over --match nearest, CSV end to end: {100 * (last_s / csv_s - 1):+.1f} %")
     if args.json:
         args.json.write_text(
             json.dumps(

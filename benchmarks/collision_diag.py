@@ -1,11 +1,12 @@
 """Why a model collides: what it commanded and what it saw in the scans before every collision.
 
     python -m benchmarks.collision_diag --model DIR [--laser-profile lds01] [--worlds W1,W2…]
-        [--runs 1] [--seed 1000] [--minutes 3] [--front-blind free] [--clearance off]
+        [--runs 1] [--seed 1000] [--minutes 3] [--params-file PATH] [--SETTING VALUE …]
         [--json OUT.json]
 
 The model drives through :class:`aisra.control.Controller` (``sim.drive.PolicyDriver``, as in
-``aisra-sim suite``: the same worlds, seeds ``seed + 100·world + run`` and settings) in
+``aisra-sim suite``: the same worlds, seeds ``seed + 100·world + run`` and settings, given as
+there: ``--params-file`` and one option per live setting, :mod:`sim.settings_cli`) in
 :class:`sim.engine.Simulator`; the last :data:`HISTORY` scans and commands before each collision
 are kept. Per collision: the last command (class, reason, velocities); the contact bearing off
 the heading (the nearest occupied beam, cast from the collision point with the last scan's yaw);
@@ -24,9 +25,9 @@ import math
 import sys
 from collections import Counter
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -34,6 +35,9 @@ import numpy.typing as npt
 from aisra.cli import positive_float, positive_int, run_cli
 from aisra.errors import AisraError
 from aisra.mounting import wrap_angle
+
+if TYPE_CHECKING:
+    from aisra.settings import Settings
 
 HISTORY = 6  # scans kept before each collision: the last one and the 5 before it
 OBSTACLE_HALF_DEG = 15  # beams either side of the contact bearing that look at the obstacle
@@ -153,6 +157,11 @@ def summarize(rows: Sequence[dict]) -> dict[str, Any]:
     }
 
 
+def _counts(stats: Any) -> dict[str, int]:
+    """A :class:`aisra.control.ControlStats` flat: scans, unusable, then per event stage."""
+    return {"scans": stats.scans, "unusable": stats.unusable, **stats.events}
+
+
 def diagnose(
     model: Path | str,
     *,
@@ -161,13 +170,13 @@ def diagnose(
     runs: int = 1,
     minutes: float = 3.0,
     seed: int = 1000,
-    front_blind: str = "free",
-    clearance: str = "off",
+    settings: Settings | None = None,
     log: Callable[[dict[str, Any]], None] | None = None,
 ) -> dict[str, Any]:
-    """Run the model in every world ``runs`` times; the collisions, per run and summed up
-    (``log`` gets each run's line of ``per_run`` as it ends)."""
-    from aisra.control import ControlConfig
+    """Run the model in every world ``runs`` times with the controller's ``settings`` (the
+    defaults when None); the collisions, per run and summed up (``log`` gets each run's line of
+    ``per_run`` as it ends)."""
+    from aisra.settings import Settings
     from sim.engine import SimConfig, Simulator
     from sim.profile_cli import laser_config
     from sim.suite import (
@@ -176,7 +185,6 @@ def diagnose(
         default_suite,
         make_driver,
         make_tasks,
-        parse_clearance,
         with_overrides,
     )
 
@@ -184,9 +192,10 @@ def diagnose(
         raise AisraError("not a model directory (no model.json)", model)
     suite = with_overrides(default_suite(), runs=runs, minutes=minutes, seed=seed, worlds=worlds)
     config = SimConfig(laser=laser_config(laser_profile))
-    spec = DriverSpec("model", "model", str(model), front_blind, parse_clearance(clearance))
+    chosen = settings or Settings()
+    spec = DriverSpec("model", "model", str(model), chosen.changed())
     tasks = make_tasks(suite, build_worlds(suite, config), [spec], config)
-    stop_half_deg = math.degrees(ControlConfig().stop_half_angle)
+    stop_half_deg = math.degrees(chosen.stop_half_angle)
     per_run, rows = [], []
     for task in tasks:
         sim = Simulator(task.world, task.config, seed=task.seed)
@@ -203,7 +212,8 @@ def diagnose(
                 "stuck": ep.interventions - ep.collisions,
                 "distance_m": round(ep.distance, 1),
                 "diagnosed": len(found),
-                "controller": asdict(driver.controller.stats),
+                # scans, unusable ones, and per stage the commands it changed
+                "controller": _counts(driver.controller.stats),
             }
         )
         if log is not None:
@@ -215,8 +225,7 @@ def diagnose(
         "runs": runs,
         "minutes": minutes,
         "seed": seed,
-        "front_blind": front_blind,
-        "clearance": clearance,
+        "settings": chosen.changed(),  # those not at their defaults
         "summary": summarize(rows),
         "per_run": per_run,
         "collisions": rows,
@@ -263,13 +272,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--runs", type=positive_int, default=1, help="runs per world")
     p.add_argument("--minutes", type=positive_float, default=3.0)
     p.add_argument("--seed", type=int, default=1000, help="the suite seed")
-    p.add_argument("--front-blind", default="free", choices=("free", "slow", "stop"))
-    p.add_argument("--clearance", default="off", help="off, D, D@M or D@M@T (aisra-sim suite)")
     p.add_argument("--json", type=Path, default=None, help="write the report here")
-    return p
+    from sim.settings_cli import add_settings_options
+
+    return add_settings_options(p)
 
 
 def _run(args: argparse.Namespace) -> int:
+    from sim.settings_cli import settings_from_args
+
+    settings = settings_from_args(args)
     worlds = [w for w in args.worlds.split(",") if w]
     if not worlds:
         raise AisraError("--worlds names no world")
@@ -289,8 +301,7 @@ def _run(args: argparse.Namespace) -> int:
         runs=args.runs,
         minutes=args.minutes,
         seed=args.seed,
-        front_blind=args.front_blind,
-        clearance=args.clearance,
+        settings=settings,
         log=log,
     )
     print(summary_text(result))

@@ -53,16 +53,16 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--tolerance", type=float, default=0.1, help="seconds (default 0.1)")
     b.add_argument(
         "--match",
-        choices=("nearest", "hold"),
+        choices=("nearest", "last"),
         default="nearest",
-        help="nearest: the label nearest in time within --tolerance (default); hold: the latest "
+        help="nearest: the label nearest in time within --tolerance (default); last: the latest "
         "label before the scan, at most --max-age old (commands held until the next one)",
     )
     b.add_argument(
         "--max-age",
         type=float,
         default=1.0,
-        help="seconds, --match hold (default 1; inf: no limit)",
+        help="seconds, --match last (default 1; inf: no limit)",
     )
     b.add_argument("--stamp", choices=("receive", "header"), default="receive")
     b.add_argument("--classes", default=None, help="keep only these, e.g. forward,left,right")

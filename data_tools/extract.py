@@ -62,7 +62,7 @@ class ExtractOptions:
     labels: LabelOptions = field(default_factory=LabelOptions)
     tolerance: float = 0.1  # seconds
     match: MatchKind = "nearest"
-    max_age: float = 1.0  # seconds, --match hold; math.inf: no limit
+    max_age: float = 1.0  # seconds, --match last; math.inf: no limit
     stamp: StampSource = "receive"
     classes: tuple[str, ...] | None = None
     beams: int = DEFAULT_BEAMS
@@ -489,9 +489,9 @@ def _write_per_topic(bags: list[BagData], out_dir: Path, stage: Staging, ext: st
 
 
 def _match_options(options: ExtractOptions) -> str:
-    if options.match == "hold":
+    if options.match == "last":
         return f"--max-age ({options.max_age} s)"
-    return f"--tolerance ({options.tolerance} s) or --match hold"
+    return f"--tolerance ({options.tolerance} s) or --match last"
 
 
 def _options_dict(options: ExtractOptions) -> dict[str, Any]:

@@ -115,7 +115,7 @@ def format_info(info: dict[str, Any]) -> str:
             f"  label topic {t['topic']}: gaps between messages {t['median_gap_s']:.3g} s median, "
             f"{t['longest_gap_s']:.3g} s longest, {silences} of {SILENCE_S:g} s or more, "
             f"last one {t['silent_at_end_s']:.3g} s before the end"
-            + ("; commands held until the next one? see --match hold" if silences else "")
+            + ("; commands held until the next one? see --match last" if silences else "")
         )
     s = info["scan"]
     if s:

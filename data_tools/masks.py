@@ -1,5 +1,5 @@
 """Invalid-return masks drawn from a laser profile's sensor model (numpy only; the one
-implementation the simulated laser, :mod:`sim.dropout`, and the training augmentation,
+implementation the simulated laser, :mod:`sim.beam_dropouts`, and the training augmentation,
 ``aisra-train --augment dropout``, both use).
 
 A :class:`DropoutModel` is the ``model:`` part of a laser profile (:mod:`sim.profile`, docs/sim.md
@@ -17,7 +17,7 @@ A :class:`DropoutModel` is the ``model:`` part of a laser profile (:mod:`sim.pro
   beam, correlated across neighbouring beams).
 
 The dark surfaces, glancing surfaces and spurious far returns of the model need a world; they
-are the simulated laser's (:mod:`sim.dropout`, :mod:`sim.laser`). :func:`draw_masks` gives the
+are the simulated laser's (:mod:`sim.beam_dropouts`, :mod:`sim.laser`). :func:`draw_masks` gives the
 masks of dead sectors and field for any beam layout without a world: what a training
 augmentation needs.
 :func:`parse_model` reads a profile's ``model:`` mapping and :func:`load_model` a profile file

@@ -3,7 +3,7 @@
 ``nearest`` suits label topics published continuously (a joystick with ``autorepeat_rate``,
 odometry): each scan takes the label message nearest to it within ``--tolerance``.
 
-``hold`` suits commands published only when they change or while a key is pressed
+``last`` suits commands published only when they change or while a key is pressed
 (``teleop_twist_keyboard``, ``joy_node`` without autorepeat): the robot keeps executing the last
 command, so each scan takes the latest label message at or before it, as long as that message is
 at most ``--max-age`` old. Both bounds are inclusive: a command stamped exactly with the scan
@@ -22,16 +22,16 @@ import numpy as np
 import numpy.typing as npt
 import pandas as pd
 
-MatchKind = Literal["nearest", "hold"]
-MATCH_KINDS: tuple[MatchKind, ...] = ("nearest", "hold")
+MatchKind = Literal["nearest", "last"]
+MATCH_KINDS: tuple[MatchKind, ...] = ("nearest", "last")
 
 # Drop reasons (keys of report.json's scans.dropped).
 DROP_NO_LABEL = "no_label_within_tolerance"  # nearest
-DROP_BEFORE_FIRST = "no_label_before_scan"  # hold: the scan precedes every label message
-DROP_TOO_OLD = "label_older_than_max_age"  # hold: the latest label is older than --max-age
+DROP_BEFORE_FIRST = "no_label_before_scan"  # last: the scan precedes every label message
+DROP_TOO_OLD = "label_older_than_max_age"  # last: the latest label is older than --max-age
 DROP_REASONS: dict[MatchKind, tuple[str, ...]] = {
     "nearest": (DROP_NO_LABEL,),
-    "hold": (DROP_BEFORE_FIRST, DROP_TOO_OLD),
+    "last": (DROP_BEFORE_FIRST, DROP_TOO_OLD),
 }
 REASON_TEXT = {
     DROP_NO_LABEL: "no label within --tolerance",
@@ -40,15 +40,15 @@ REASON_TEXT = {
 }
 
 # Codes in the array :func:`match` returns for scans left without a label.
-NO_LABEL = -1  # nearest: nothing within the tolerance; hold: nothing at or before the scan
-TOO_OLD = -2  # hold: the latest label is older than max_age
+NO_LABEL = -1  # nearest: nothing within the tolerance; last: nothing at or before the scan
+TOO_OLD = -2  # last: the latest label is older than max_age
 
 
 @dataclass(frozen=True)
 class MatchRule:
     kind: MatchKind = "nearest"
     tolerance_s: float = 0.1  # nearest
-    max_age_s: float = 1.0  # hold; math.inf: no limit
+    max_age_s: float = 1.0  # last; math.inf: no limit
 
     def describe(self) -> str:
         if self.kind == "nearest":
@@ -76,16 +76,16 @@ def match(
     order = np.argsort(scan_stamps, kind="stable")
     left = pd.DataFrame({"stamp_ns": scan_stamps[order]})
     right = labels[["stamp_ns", "class_index"]]
-    hold = rule.kind == "hold"
+    last = rule.kind == "last"
     merged = pd.merge_asof(
         left,
         right,
         on="stamp_ns",
-        direction="backward" if hold else "nearest",
-        tolerance=_ns(rule.max_age_s if hold else rule.tolerance_s),
+        direction="backward" if last else "nearest",
+        tolerance=_ns(rule.max_age_s if last else rule.tolerance_s),
     )
     cls = merged["class_index"].fillna(NO_LABEL).to_numpy(dtype=np.int64, copy=True)
-    if hold:
+    if last:
         # Unlabelled after the first label message: its latest label was too old.
         first = int(right["stamp_ns"].iloc[0])
         cls[(cls == NO_LABEL) & (left["stamp_ns"].to_numpy() >= first)] = TOO_OLD
@@ -151,7 +151,7 @@ def is_sparse(g: Gaps) -> bool:
 
 def alternative(rule: MatchRule) -> MatchRule:
     """The other rule, with the same tolerance and max-age (for the comparison in the report)."""
-    kind: MatchKind = "hold" if rule.kind == "nearest" else "nearest"
+    kind: MatchKind = "last" if rule.kind == "nearest" else "nearest"
     return MatchRule(kind, rule.tolerance_s, rule.max_age_s)
 
 
@@ -172,11 +172,11 @@ def hint(topic: str, label_kind: str, rule: MatchRule, g: Gaps, unlabelled: int)
         half = math.ceil(g.longest_s / 2 * 100) / 100
         return (
             f"hint: {timing}; odometry is measured, not held: --tolerance {half:g} (half the "
-            "longest gap) reaches across every gap; --match hold is for commands"
+            "longest gap) reaches across every gap; --match last is for commands"
         )
     return (
         f"hint: {timing}; if it holds each command until the next one (keyboard teleop, a "
-        "joystick without autorepeat), use --match hold"
+        "joystick without autorepeat), use --match last"
     )
 
 

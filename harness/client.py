@@ -205,6 +205,22 @@ class ScanClient:
                 raise TimeoutError(f"timed out after {timeout:g} s waiting for {what}")
             self.executor.spin_once(timeout_sec=min(left, 0.05))
 
+    def wait_for_diagnostics(
+        self, condition: Callable[[dict[str, str]], bool], timeout: float, what: str = "it"
+    ) -> dict[str, str]:
+        """Spin until a ``/diagnostics`` message from now on satisfies ``condition``; its
+        values. An event of the node's (its diagnostics timer), not a wall-clock sleep."""
+        self.diagnostics.clear()
+
+        def found() -> dict[str, str] | None:
+            while self.diagnostics:
+                values = self.diagnostics.pop(0)
+                if condition(values):
+                    return values
+            return None
+
+        return self.wait_for(found, timeout, what)
+
     def wait_connected(self, timeout: float = 20.0) -> None:
         """Until the node subscribes to our scans (and clock) and we hear its cmd_vel and
         prediction."""

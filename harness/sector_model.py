@@ -23,7 +23,7 @@ older models are: it loads and drives but cannot adapt. ``--features`` writes th
 variant (:func:`write_sector_model` with ``features=True``): the same graph with the scaled
 ranges (the input of its one linear layer) as a second output ``features``, and
 ``training.readout`` naming ``weight`` (``[beams, classes]``, layout ``in_out``) and ``bias``,
-as :mod:`aisra.readout` reads them (a torch-free adaptable MLP for tests).
+as :mod:`aisra.adaptive_policy` reads them (a torch-free adaptable MLP for tests).
 """
 
 from __future__ import annotations

@@ -44,13 +44,14 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import LaserScan
 from std_srvs.srv import SetBool
 
+from aisra.adaptive_policy import AdaptivePolicy, adaptable
 from aisra.artifact import read_meta
-from aisra.control import UNUSABLE_SCAN, Controller, Decision
+from aisra.control import EVENT_STAGES, UNUSABLE_SCAN, Controller, Decision
 from aisra.errors import AisraError
 from aisra.labels import CLASS_NAMES
 from aisra.policy import OnnxPolicy
-from aisra.readout import AdaptivePolicy, adaptable
 from aisra.scan import ScanGeometry
+from aisra.settings import VELOCITY_PREFIX, Settings
 from ros_nodes import ride_through
 from ros_nodes.frames import (
     UNKNOWN_FRAME,
@@ -62,8 +63,6 @@ from ros_nodes.frames import (
 from ros_nodes.interface import DIAGNOSTIC_NAME, NODE_NAME, READY_MESSAGE
 from ros_nodes.params import (
     TABLE,
-    VELOCITY_PREFIX,
-    NodeSettings,
     ParamSpec,
     is_node_parameter,
     read_settings,
@@ -93,7 +92,7 @@ class InferenceNode(Node):
             if adaptable(read_meta(s.model_dir))
             else OnnxPolicy(s.model_dir, s.providers, s.intra_op_threads)
         )
-        self.controller = Controller(self.policy, s.control)
+        self.controller = Controller(self.policy, s)
         self.sha256 = self.policy.meta.onnx_sha256
         self.enabled = s.start_enabled
         self.watchdog_events = 0
@@ -105,7 +104,7 @@ class InferenceNode(Node):
         lookup = tf_lookup(self) if s.use_tf else None
         self.frames = FrameResolver(
             s.base_frame,
-            s.mounting,
+            s.mounting(),
             lookup=lookup,
             model_reprojected=model_reprojected(self.policy.meta.training),
             log=self._log,
@@ -139,7 +138,7 @@ class InferenceNode(Node):
         # Registered after declaring, so it sees only run-time sets.
         self.add_on_set_parameters_callback(self._on_set_parameters)
         cmd_kind = "TwistStamped" if s.use_stamped else "Twist"
-        c = s.control
+        c = s
         self.get_logger().info(
             f"{READY_MESSAGE}: model {s.model_dir} classes {','.join(self.policy.classes)} "
             f"beams {self.policy.meta.beams} kind {self.policy.meta.kind} sha256 {self.sha256} "
@@ -147,7 +146,7 @@ class InferenceNode(Node):
             f"{self.scan_sub.topic_name} -> {self.cmd_pub.topic_name} ({cmd_kind}); "
             f"stop zone {c.stop_distance:g} m within ±{c.stop_half_angle:.4g} rad; "
             f"in {s.base_frame}, laser mounting from "
-            f"{'TF, else ' if lookup is not None else ''}parameters ({s.mounting.describe()})"
+            f"{'TF, else ' if lookup is not None else ''}parameters ({s.mounting().describe()})"
             f"{' (no TF: tf2_ros cannot be imported)' if s.use_tf and lookup is None else ''}; "
             f"watchdog {s.scan_timeout:g} s; executor {s.executor}; "
             f"{'enabled' if self.enabled else 'disengaged'}"
@@ -155,7 +154,7 @@ class InferenceNode(Node):
 
     # -- parameters ------------------------------------------------------------------------
 
-    def _declare_and_read(self) -> NodeSettings:
+    def _declare_and_read(self) -> Settings:
         try:
             for spec in TABLE:
                 self.declare_parameter(spec.name, spec.default, descriptor(spec))
@@ -172,7 +171,7 @@ class InferenceNode(Node):
             raise AisraError(f"bad parameter: {text}") from None
         return self._read_settings()
 
-    def _read_settings(self, changes: Sequence[Parameter] = ()) -> NodeSettings:
+    def _read_settings(self, changes: Sequence[Parameter] = ()) -> Settings:
         """The settings from the current parameters with ``changes`` applied (not stored)."""
         new = {p.name: p for p in changes}
 
@@ -204,9 +203,9 @@ class InferenceNode(Node):
         self.get_logger().info(f"parameters set: {changed}")
         return SetParametersResult(successful=True)
 
-    def _apply(self, s: NodeSettings) -> None:
+    def _apply(self, s: Settings) -> None:
         """Swap in new settings (only the live ones can differ from the current ones)."""
-        self.controller.reconfigure(s.control)
+        self.controller.reconfigure(s)
         self.teleop.configure(s)
         if s.scan_timeout != self.settings.scan_timeout:
             self.watchdog.timer_period_ns = round(s.scan_timeout * 1e9)
@@ -214,10 +213,10 @@ class InferenceNode(Node):
         old, self.settings = self.settings, s
         self._warn_unused_overrides(s, old)
 
-    def _warn_unused_overrides(self, s: NodeSettings, old: NodeSettings | None = None) -> None:
-        unused = sorted(set(s.control.velocities) - set(self.policy.classes))
+    def _warn_unused_overrides(self, s: Settings, old: Settings | None = None) -> None:
+        unused = sorted(set(s.velocities) - set(self.policy.classes))
         if old is not None:
-            unused = [c for c in unused if c not in old.control.velocities]
+            unused = [c for c in unused if c not in old.velocities]
         if unused:
             self.get_logger().warning(
                 f"velocity override(s) for {', '.join(unused)} unused: the model has no such class"
@@ -267,12 +266,14 @@ class InferenceNode(Node):
             if getattr(ranges, "typecode", None) == "f"
             else np.asarray(ranges, dtype=np.float32)
         )
+        person = self.teleop.command()  # the person's command while they drive, else None
         try:
             if msg.header.frame_id != self._frame and not self._resolve_frame(msg.header.frame_id):
                 decision = self.controller.stop(UNKNOWN_FRAME)
             else:
                 stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-                decision = self.controller.step(r, self._scan_geometry(msg), stamp)
+                # every source, the person's too, passes the controller's safety monitor
+                decision = self.controller.step(r, self._scan_geometry(msg), stamp, person)
         except Exception as e:  # never let one scan kill the node (and its watchdog)
             self.scan_errors += 1
             self.get_logger().error(
@@ -280,11 +281,9 @@ class InferenceNode(Node):
                 throttle_duration_sec=5.0,
             )
             decision = self.controller.stop(UNUSABLE_SCAN)
-        person = self.teleop.command(decision)
         if person is not None:
             if self.settings.teleop_forward:  # else a twist_mux forwards the person's command
-                self._publish_cmd(person[0], person[1], msg.header.stamp)
-            self.controller.sent(*person)  # the robot moves by the person's command
+                self._publish_cmd(decision.linear, decision.angular, msg.header.stamp)
         elif self.enabled:
             self._publish_cmd(decision.linear, decision.angular, msg.header.stamp)
         # Latency: scan callback to command published (the prediction is bookkeeping).
@@ -369,11 +368,7 @@ class InferenceNode(Node):
             "latency_p99_ms": f"{lat.p99_ms:.3f}",
             "scans": str(stats.scans),
             "scans_rejected": str(stats.unusable),
-            "stop_zone_events": str(stats.stop_zone),
-            "low_confidence_events": str(stats.low_confidence),
-            "front_blind_events": str(stats.front_blind),
-            "clearance_events": str(stats.clearance),
-            "turn_hold_events": str(stats.turn_hold),
+            **{f"{stage}_events": str(stats.events[stage]) for stage in EVENT_STAGES},
             "watchdog_events": str(self.watchdog_events),
             "scan_errors": str(self.scan_errors),
             "model_kind": self.policy.meta.kind,

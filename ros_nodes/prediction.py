@@ -7,9 +7,10 @@ A standard type that ``ros2 topic echo`` shows readably, stamped with the scan's
   predicted class's velocity, WARN when the safety layer changed it; ``message``: the class name
   (or the reason when there is no class); ``hardware_id``: the model's SHA-256.
 - ``status[0].values`` (key → value, all strings): ``class_index`` (-1: none), ``class``,
-  ``reason`` ("" or one of :data:`aisra.control.REASONS`: ``stop_zone``, ``low_confidence``,
-  ``unusable_scan``, ``front_blind``, ``clearance``, ``turn_hold``; or ``unknown_frame``),
-  ``linear``, ``angular`` (the command sent, exact ``repr`` floats), ``confidence``, then
+  ``reason`` ("" or one of :data:`aisra.control.REASONS`: the last stage of the pipeline that
+  changed the command, ``unusable_scan`` or ``stopped``; or ``unknown_frame``),
+  ``linear``, ``angular`` (the command sent, exact ``repr`` floats), ``confidence``,
+  ``source`` (``policy``, ``teleop``, ``predicted``: :data:`aisra.control.SOURCES`), then
   ``p/<class>`` for each of the model's classes in output order.
 """
 
@@ -39,6 +40,7 @@ class Prediction:
     angular: float
     confidence: float
     probabilities: dict[str, float]
+    source: str = "policy"  # who gave the command: aisra.control.SOURCES
 
 
 def prediction_msg(
@@ -59,6 +61,7 @@ def prediction_msg(
         KeyValue(key="linear", value=repr(decision.linear)),
         KeyValue(key="angular", value=repr(decision.angular)),
         KeyValue(key="confidence", value=f"{decision.confidence:.6f}"),
+        KeyValue(key="source", value=decision.source),
     ]
     if probs.size:
         values += [
@@ -86,4 +89,5 @@ def read_prediction(msg: DiagnosticArray) -> Prediction:
             for k, v in kv.items()
             if k.startswith(PROBABILITY_PREFIX)
         },
+        source=kv.get("source", "policy"),
     )

@@ -3,14 +3,15 @@
 Off (``forward_model_dir`` empty, the default): nothing here runs and the node behaves as
 before. On: after every real scan the forward model predicts the next scan; when no scan has
 come for one scan period (the forward model's ``period``), a timer ticking every tenth of a
-period feeds the predicted scan to the controller (the stop zone acts on the predicted ranges)
-and publishes its command times ``blind_speed_scale``, for at most ``blind_horizon`` seconds; the
+period feeds the predicted scan to the controller, whose pipeline scales the policy's command by
+``ride_through_speed_scale`` before the safety monitor acts on it (on the predicted ranges), and
+publishes it, for at most ``ride_through_horizon`` seconds; the
 first real scan ends it. Then it publishes a zero velocity, and the watchdog stops the robot as
 it always has. ``~/prediction`` messages of predicted steps carry ``predicted: true``;
-``/diagnostics`` counts ``dropouts``, ``blind_steps`` and ``blind_time_s``.
+``/diagnostics`` counts ``dropouts``, ``ride_steps`` and ``ride_time_s``.
 
 Every time here is the node's clock (:meth:`NodeRideThrough.now`), the clock the tick timer and
-the watchdog run on: ROS time, which follows ``/clock`` under ``use_sim_time``, so the blind
+the watchdog run on: ROS time, which follows ``/clock`` under ``use_sim_time``, so the ride-through
 horizon is measured in the same time as the scans (simulated seconds in a simulator).
 """
 
@@ -61,7 +62,7 @@ class NodeRideThrough:
         self.timer = node.create_timer(tick, self._tick)
         node.get_logger().info(
             f"ride-through on: forward model {model.kind} from {model_dir}, period "
-            f"{model.period:g} s, blind horizon {config.horizon:g} s at speed x"
+            f"{model.period:g} s, horizon {config.horizon:g} s at speed x"
             f"{config.speed_scale:g}"
         )
 
@@ -104,8 +105,8 @@ class NodeRideThrough:
             return
         if action == STOP:
             node.get_logger().warning(
-                f"ride-through: no scan for {self.core.config.horizon:g} s of blind driving "
-                f"(the blind horizon), stopping"
+                f"ride-through: no scan for {self.core.config.horizon:g} s on predicted scans "
+                f"(ride_through_horizon), stopping"
             )
             node.publish_stop()
             return
@@ -125,24 +126,17 @@ class NodeRideThrough:
         now = self.now()
         return {
             "forward_model": self.model.kind,
-            "blind": str(self.core.blind).lower(),
+            "riding_through": str(self.core.riding).lower(),
             "dropouts": str(self.core.dropouts),
-            "blind_steps": str(self.core.blind_steps),
-            "blind_time_s": f"{self.core.blind_seconds(now):.3f}",
+            "ride_steps": str(self.core.ride_steps),
+            "ride_time_s": f"{self.core.ride_seconds(now):.3f}",
         }
 
 
 def setup(node: InferenceNode) -> NodeRideThrough | None:
     """The ride-through from the node's parameters, or None when ``forward_model_dir`` is ''."""
-    model_dir = str(node.get_parameter("forward_model_dir").value)
-    if not model_dir:
+    s = node.settings
+    if not s.forward_model_dir:
         return None
-    config = RideConfig(
-        float(node.get_parameter("blind_horizon").value),
-        float(node.get_parameter("blind_speed_scale").value),
-    )
-    try:
-        config.validate()
-    except AisraError as e:
-        raise AisraError(f"parameter {e}") from None
-    return NodeRideThrough(node, model_dir, config)
+    config = RideConfig(s.ride_through_horizon, s.ride_through_speed_scale)
+    return NodeRideThrough(node, s.forward_model_dir, config)

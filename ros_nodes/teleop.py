@@ -1,14 +1,16 @@
-"""The person's commands (teleop) and learning from them: the node's side of aisra.readout.
+"""The person's commands (teleop) and learning from them: the node's side of aisra.adaptive_policy.
 
 While a command came on ``teleop_topic`` within ``teleop_timeout`` (or ``/joy``, ``joy_topic``,
 came with the dead-man button ``joy_deadman_button`` held: axes ``joy_axis_linear`` and
 ``joy_axis_angular``, full deflection meaning ``max_linear``/``max_angular``; releasing the
-button hands back at once), the person drives: their
-command is clamped to ``±max_linear``/``±max_angular``, the stop zone stops its forward motion
-(unless ``teleop_stop_zone`` is false), and it is published on ``cmd_vel`` (``teleop_forward``;
-with a ``twist_mux`` giving teleop priority set it false and the node stays silent meanwhile).
+button hands back at once), the person drives: their command is the source of the
+controller's pipeline in place of the policy's, so the same safety monitor acts on it (clamps,
+stop zone, rear check, front blind, clearance sweep; :mod:`aisra.control`), and what it lets
+through is published on ``cmd_vel`` (``teleop_forward``; with a ``twist_mux`` giving teleop
+priority set it false and the node stays silent meanwhile).
 After the command is published, the scan's features and the class nearest to the person's
-command (:func:`aisra.readout.class_of_command`) update the readout by RLS when ``adapt`` is on.
+command (:func:`aisra.adaptive_policy.class_of_command`) update the readout by RLS when
+``adapt`` is on.
 Services: ``~/adapt`` (SetBool), ``~/revert`` and ``~/save`` (Trigger).
 """
 
@@ -24,11 +26,10 @@ from geometry_msgs.msg import Twist, TwistStamped
 from sensor_msgs.msg import Joy
 from std_srvs.srv import SetBool, Trigger
 
+from aisra.adaptive_policy import AdaptivePolicy, class_of_command, not_adaptable
 from aisra.control import UNUSABLE_SCAN, Decision
 from aisra.errors import AisraError
-from aisra.readout import AdaptivePolicy, class_of_command, not_adaptable
-from ros_nodes.adapt_params import learnable_classes
-from ros_nodes.params import NodeSettings
+from aisra.settings import Settings, learnable_classes
 
 if TYPE_CHECKING:
     from ros_nodes.aisra_node import InferenceNode
@@ -60,7 +61,7 @@ class Teleop:
         node.create_service(Trigger, "~/revert", self._on_revert)
         node.create_service(Trigger, "~/save", self._on_save)
 
-    def configure(self, s: NodeSettings) -> None:
+    def configure(self, s: Settings) -> None:
         self.learnable = learnable_classes(s.adapt_classes)
         if self.policy is not None:
             self.policy.configure(s.adapt_forgetting, s.adapt_max_drift)
@@ -84,10 +85,9 @@ class Teleop:
             v = float(axes[i]) if 0 <= i < len(axes) else 0.0
             return min(max(v, -1.0), 1.0) if math.isfinite(v) else 0.0
 
-        c = s.control
         self._cmd = (
-            axis(s.joy_axis_linear) * c.max_linear,
-            axis(s.joy_axis_angular) * c.max_angular,
+            axis(s.joy_axis_linear) * s.max_linear,
+            axis(s.joy_axis_angular) * s.max_angular,
         )
         self._cmd_time = time.monotonic()
 
@@ -99,20 +99,13 @@ class Teleop:
             return False
         return True
 
-    def command(self, decision: Decision) -> tuple[float, float] | None:
-        """The person's command for this scan (clamped, stop zone applied), or None."""
+    def command(self) -> tuple[float, float] | None:
+        """The person's command for this scan as they gave it, or None when they do not
+        drive. It is the source of the controller's pipeline, whose safety monitor acts on it."""
         if not self.active():
             return None
-        assert self._cmd is not None
-        s = self.node.settings
-        c = s.control
-        lin = min(max(self._cmd[0], -c.max_linear), c.max_linear)
-        ang = min(max(self._cmd[1], -c.max_angular), c.max_angular)
-        lin, ang = (lin if math.isfinite(lin) else 0.0), (ang if math.isfinite(ang) else 0.0)
-        if s.teleop_stop_zone and lin > 0.0 and decision.nearest_front < c.stop_distance:
-            lin = 0.0
         self.teleop_scans += 1
-        return lin, ang
+        return self._cmd
 
     def learn(self, decision: Decision) -> None:
         """After the command was published: learn this scan as the person's class."""
@@ -122,7 +115,7 @@ class Teleop:
             return
         assert self._cmd is not None
         t0 = time.perf_counter_ns()
-        c = self.node.settings.control
+        c = self.node.settings
         ctl = self.node.controller
         cls = class_of_command(*self._cmd, ctl.table, (c.max_linear, c.max_angular))
         name = ctl.classes[cls]

@@ -95,13 +95,14 @@ CPU = "cortex-a76"
 TEST_TOOLS = ["pytest>=8", "pytest-timeout>=2.2"]
 DEFAULT_KEYRING = "/usr/share/keyrings/debian-archive-keyring.gpg"
 # The robot core's tests that need only numpy, onnxruntime and harness.synthetic. Left out:
-# test_policy_export, test_readout, test_stateful_policy (torch at module level: they would
+# test_policy_export, test_adaptive_policy, test_stateful_policy (torch at module level: they would
 # only skip) and test_control_reconfigure (harness.models needs torch: errors, not skips).
 ARM_TESTS = [
     "tests/aisra/test_policy.py",
     "tests/aisra/test_scan.py",
     "tests/aisra/test_labels.py",
     "tests/aisra/test_control.py",
+    "tests/aisra/test_pipeline.py",
     "tests/aisra/test_invalid_value.py",
     "tests/aisra/test_atomic.py",
     "tests/aisra/test_cli.py",

@@ -80,6 +80,7 @@ DESKTOP = ("torch", "pandas", "scikit-learn", "scipy", "matplotlib")
 ROBOT_TESTS = [
     "tests/robot/test_robot_install.py",
     "tests/aisra/test_control.py",
+    "tests/aisra/test_pipeline.py",
     "tests/aisra/test_policy.py",
     "tests/aisra/test_scan.py",
     "tests/aisra/test_labels.py",

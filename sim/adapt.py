@@ -3,8 +3,8 @@
 A model is deployed in a world; the teacher stands in for the person and takes over by a stated
 rule (:class:`TakeoverRule`: a human-gated DAgger, the model drives until the teacher intervenes,
 the teacher drives until the situation is resolved). While the teacher drives, each scan is a
-correction for :class:`aisra.readout.AdaptivePolicy` (RLS with forgetting, exactly the node's
-learner and parameters), unless adaptation is off. Reported: takeovers per simulated minute,
+correction for :class:`aisra.adaptive_policy.AdaptivePolicy` (RLS with forgetting, exactly the
+node's learner and parameters), unless adaptation is off. Reported: takeovers per simulated minute,
 with adaptation (for each λ) and without, and each adapted model's closed-loop score on the
 original world afterwards (what it forgot), next to the unadapted model's there.
 """
@@ -21,11 +21,12 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from aisra.adaptive_policy import AdaptivePolicy
 from aisra.artifact import read_meta
 from aisra.atomic import atomic_path
-from aisra.control import ControlConfig, Controller
-from aisra.readout import AdaptivePolicy
+from aisra.control import TEACHER, UNUSABLE_SCAN, Controller
 from aisra.scan import ScanGeometry
+from aisra.settings import Settings
 from sim.driver import Command, ScriptedDriver
 from sim.engine import Driver, SimConfig, Simulator
 from sim.world import World
@@ -78,14 +79,14 @@ class GatedAdaptDriver:
         max_drift: float = math.inf,
         rule: TakeoverRule | None = None,
         period: float = 0.2,
-        config: ControlConfig | None = None,
+        settings: Settings | None = None,
         yaw_error: float = 0.0,
     ) -> None:
         self.yaw_error = float(yaw_error)
         self.policy = AdaptivePolicy(
             model_dir, intra_op_threads=1, forgetting=forgetting, alpha=alpha, max_drift=max_drift
         )
-        self.controller = Controller(self.policy, config)
+        self.controller = Controller(self.policy, settings)
         self.teacher = teacher
         self.adapt = adapt
         self.rule = rule or TakeoverRule()
@@ -110,35 +111,53 @@ class GatedAdaptDriver:
         seen = geometry
         if self.yaw_error:  # the laser turned on the robot, unbeknown to the model
             seen = replace(geometry, angle_min=geometry.angle_min + self.yaw_error)
-        d = self.controller.step(ranges, seen)
         taught = self.teacher.decide(ranges, geometry)
-        agree = d.class_name == taught.name
         r = self.rule
         outcome = r.kind == "outcome"
-        if not self._teacher:
-            self._disagree = 0 if agree else self._disagree + 1
-            self._stall = self._stall + 1 if d.linear <= 0.0 else 0
-            near = d.linear > 0.0 and d.nearest_front < r.danger_distance
-            if outcome:
-                take = near or self._stall >= r.stall_scans
-            else:
-                take = (near and not agree) or self._disagree >= r.disagree_scans
-            if take:
-                self._teacher, self._hold, self._agree, self._stall = True, 0, 0, 0
-                self.takeovers.append(t)
-        if not self._teacher:
-            return Command(d.class_name or d.reason, d.linear, d.angular)
+        if self._teacher:
+            return self._taught(ranges, seen, taught, outcome)
+        d = self.controller.step(ranges, seen)
+        agree = d.class_name == taught.name
+        self._disagree = 0 if agree else self._disagree + 1
+        self._stall = self._stall + 1 if d.linear <= 0.0 else 0
+        near = d.linear > 0.0 and d.nearest_front < r.danger_distance
+        if outcome:
+            take = near or self._stall >= r.stall_scans
+        else:
+            take = (near and not agree) or self._disagree >= r.disagree_scans
+        if take:
+            # The model's command of this scan went out (the controller stepped on it); the
+            # teacher drives from the next scan, as a person who reacts to what the robot did.
+            self._teacher, self._hold, self._agree, self._stall = True, 0, 0, 0
+            self.takeovers.append(t)
+        return Command(d.class_name or d.reason, d.linear, d.angular)
+
+    def _taught(
+        self,
+        ranges: npt.NDArray[np.float32],
+        seen: ScanGeometry,
+        taught: Command,
+        outcome: bool,
+    ) -> Command:
+        """A scan the teacher drives: its command goes through the controller as the source
+        (:data:`aisra.control.TEACHER`), so the safety monitor acts on it as on a person's
+        teleop in the node; the model still predicts (its class is what hands back)."""
+        d = self.controller.step(
+            ranges, seen, command=(taught.linear, taught.angular), source=TEACHER
+        )
         self.teacher_scans += 1
-        self.controller.sent(taught.linear, taught.angular)  # the robot moves by the teacher's
         self._hold += 1
+        agree = d.class_name == taught.name
         resolved = taught.linear > 0.0 if outcome else agree
         self._agree = self._agree + 1 if resolved else 0
         cls = self.index.get(taught.name)
-        if self.adapt and cls is not None and self.policy.features is not None:
+        usable = d.reason != UNUSABLE_SCAN
+        if self.adapt and usable and cls is not None and self.policy.features is not None:
             self.policy.learn(cls)  # after the command is decided, as in the node
+        r = self.rule
         if self._hold >= r.min_hold_scans and self._agree >= r.resolve_scans:
             self._teacher, self._disagree = False, 0
-        return Command(taught.name, taught.linear, taught.angular, teacher=taught)
+        return Command(taught.name, d.linear, d.angular, teacher=taught)
 
     def per_minute(self, minutes: float) -> list[int]:
         bins = math.ceil(minutes)
@@ -157,11 +176,17 @@ def make_teacher(kind: str, seed: int) -> Driver:
 
 
 def plain_score(
-    model_dir: Path, world: World, minutes: float, seed: int, config: SimConfig
+    model_dir: Path,
+    world: World,
+    minutes: float,
+    seed: int,
+    config: SimConfig,
+    settings: Settings | None = None,
 ) -> dict[str, Any]:
     from sim.drive import PolicyDriver
 
-    return Simulator(world, config, seed=seed).run(PolicyDriver(model_dir), minutes * 60).score()
+    driver = PolicyDriver(model_dir, settings)
+    return Simulator(world, config, seed=seed).run(driver, minutes * 60).score()
 
 
 def run_adapt(
@@ -180,8 +205,11 @@ def run_adapt(
     rule: TakeoverRule | None = None,
     out_dir: Path | None = None,
     yaw_error: float = 0.0,
+    settings: Settings | None = None,
 ) -> dict[str, Any]:
-    """The study; the adapted models are saved under ``out_dir`` (else a temporary dir)."""
+    """The study; the adapted models are saved under ``out_dir`` (else a temporary dir).
+    ``settings`` are the controller's, for every condition and score (the learner's are the
+    study's own: ``lambdas``, ``alpha``, ``max_drift``)."""
     cfg = config or SimConfig()
     model_dir = Path(model_dir)
     rows: list[dict[str, Any]] = []
@@ -197,6 +225,7 @@ def run_adapt(
                 max_drift=max_drift,
                 rule=rule,
                 period=cfg.laser.period,
+                settings=settings,
                 yaw_error=yaw_error,
             )
             ep = Simulator(world, cfg, seed=seed).run(driver, minutes * 60.0)
@@ -217,11 +246,11 @@ def run_adapt(
                     "drift": driver.policy.rls.drift,
                     "corrections": dict(driver.policy.corrections),
                     "original_world_score": plain_score(
-                        saved, original, original_minutes, seed, cfg
+                        saved, original, original_minutes, seed, cfg, settings
                     ),
                 }
             rows.append(row)
-        before = plain_score(model_dir, original, original_minutes, seed, cfg)
+        before = plain_score(model_dir, original, original_minutes, seed, cfg, settings)
     baseline = rows[0]["takeovers_per_minute"]
     first_baseline = first_third(baseline)
     for row in rows:
@@ -245,6 +274,7 @@ def run_adapt(
         "max_drift": None if math.isinf(max_drift) else max_drift,
         "laser_yaw_unknown_to_the_model": yaw_error,
         "rule": asdict(rule or TakeoverRule()),
+        "settings": (settings or Settings()).changed(),
         "goal": "takeovers per minute at minutes 10-12 at most half the unadapted rate over the "
         "first third; original-world autonomy within 5 points of the unadapted model's",
         "kind": read_meta(model_dir).kind,

@@ -48,6 +48,10 @@ def add_adapt_command(sub: Any) -> argparse.ArgumentParser:
     )
     a.add_argument("--seed", type=int, default=1)
     a.add_argument("-o", "--out", default="adapt_out", help="directory for adapt.json + PNG")
+    from sim.settings_cli import add_settings_options
+
+    # the controller's; the learner's are --lambdas, --alpha and --max-drift above
+    add_settings_options(a)
     add_adapt_plot_command(sub)
     return a
 
@@ -88,6 +92,7 @@ def cmd_adapt(args: argparse.Namespace) -> int:
     from aisra.atomic import write_json
     from sim.adapt import TakeoverRule, plot_takeovers, run_adapt
     from sim.engine import SimConfig
+    from sim.settings_cli import settings_from_args
     from sim.world import get_world
 
     try:
@@ -96,6 +101,7 @@ def cmd_adapt(args: argparse.Namespace) -> int:
         raise AisraError(f"--lambdas must be numbers, got {args.lambdas!r}") from None
     if not lambdas or not all(0.0 < x <= 1.0 for x in lambdas):
         raise AisraError("--lambdas must be in (0, 1]")
+    settings = settings_from_args(args)
     cfg = SimConfig()
     out = Path(args.out)
     result = run_adapt(
@@ -113,6 +119,7 @@ def cmd_adapt(args: argparse.Namespace) -> int:
         out_dir=out / "models",
         yaw_error=args.laser_yaw,
         rule=TakeoverRule(kind=args.rule),
+        settings=settings,
     )
     write_json(out / "adapt.json", result)
     plot_takeovers(result, out / "takeovers.png")

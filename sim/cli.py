@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import sys
 import time
@@ -80,15 +79,17 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("-o", "--out", default="drive_out", help="directory for drive.json + PNG")
     d.add_argument("--ros", action="store_true", help="drive the model through the ROS 2 node")
     d.add_argument("--no-reference", action="store_true", help="skip scripted and baseline")
-    d.add_argument("--stop-distance", type=float, help="the controller's stop zone (m)")
-    d.add_argument("--smoothing", type=int, help="the controller's vote window (scans)")
-    d.add_argument("--min-confidence", type=float, help="the controller's confidence floor")
     d.add_argument(
         "--stuck-seconds",
         type=float,
         default=30.0,
         help="no progress this long is an intervention (0: never)",
     )
+
+    from sim.settings_cli import add_settings_options
+
+    add_settings_options(r)  # the model of --policy
+    add_settings_options(d)
 
     m = add_command(
         sub, "map", cmd_map, parents=[common], help="write a world as a map_server YAML + PGM"
@@ -135,14 +136,16 @@ def _sim_config(args: argparse.Namespace, **kw: Any) -> Any:
 
 def cmd_record(args: argparse.Namespace) -> int:
     from sim.record import label_counts, record
+    from sim.settings_cli import settings_from_args
     from sim.world import get_world
 
     world = get_world(args.world)
+    settings = settings_from_args(args)  # a bad file or setting stops here
     learner = None
     if args.policy:
         from sim.drive import PolicyDriver
 
-        learner = PolicyDriver(args.policy)
+        learner = PolicyDriver(args.policy, settings)
     if Path(args.output).exists():
         raise AisraError("exists already; not overwriting", args.output)
     with _progress(args, args.minutes * 60, f"record {world.name}") as bar:
@@ -168,27 +171,13 @@ def cmd_record(args: argparse.Namespace) -> int:
         "laser_profile": args.laser_profile,
         "messages": recorder.counts,
         "labels": label_counts(recorder),
+        **({"settings": settings.changed()} if learner is not None else {}),
         "collisions": episode.collisions,
         "distance_m": round(episode.distance, 1),
         "sim_speed_x": episode.score()["sim_speed_x"],
     }
     print(json.dumps(summary))
     return 0
-
-
-def _control_config(args: argparse.Namespace):  # type: ignore[no-untyped-def]
-    from aisra.control import ControlConfig
-
-    overrides = {
-        k: v
-        for k, v in {
-            "stop_distance": args.stop_distance,
-            "smoothing": args.smoothing,
-            "min_confidence": args.min_confidence,
-        }.items()
-        if v is not None
-    }
-    return ControlConfig(**overrides)
 
 
 def cmd_drive(args: argparse.Namespace) -> int:
@@ -202,6 +191,7 @@ def cmd_drive(args: argparse.Namespace) -> int:
     )
     from sim.engine import Driver
     from sim.plot import plot_episodes
+    from sim.settings_cli import settings_from_args
     from sim.world import get_world
 
     if args.stuck_seconds < 0:
@@ -210,16 +200,17 @@ def cmd_drive(args: argparse.Namespace) -> int:
         raise AisraError("--ros needs --model")
     world = get_world(args.world)
     config = _sim_config(args, stuck_seconds=args.stuck_seconds)
+    settings = settings_from_args(args)
     drivers: list[Driver] = []
     ros_session = None
     if args.model:
         if args.ros:
             from sim.ros_driver import RosNodeDriver
 
-            ros_session = RosNodeDriver(args.model, _control_config(args))
+            ros_session = RosNodeDriver(args.model, settings)
             drivers.append(ros_session)
         else:
-            drivers.append(PolicyDriver(args.model, _control_config(args)))
+            drivers.append(PolicyDriver(args.model, settings))
     if not args.no_reference:
         drivers.extend(reference_drivers(args.seed))
     if not drivers:
@@ -242,8 +233,11 @@ def cmd_drive(args: argparse.Namespace) -> int:
         config=config,
     )
     if args.model:
-        report["control"] = dataclasses.asdict(_control_config(args))
-        report["control"]["velocities"] = dict(report["control"]["velocities"])
+        from sim.settings_cli import driving_parameters
+
+        report["control"] = driving_parameters(settings)  # the live settings, as parameters
+        report["settings_changed"] = settings.changed()
+        report["params_file"] = None if args.params_file is None else str(args.params_file)
         report["through"] = "ros2 node over DDS" if args.ros else "aisra.control.Controller"
     write_json(out / "drive.json", report)
     plot_episodes(world, episodes, out / "trajectory.png")

@@ -17,7 +17,7 @@ from sim.engine import Driver, Episode, Progress, SimConfig, Simulator
 from sim.world import World
 
 if TYPE_CHECKING:
-    from aisra.control import ControlConfig
+    from aisra.settings import Settings
 
 
 class PolicyDriver:
@@ -25,11 +25,11 @@ class PolicyDriver:
 
     name = "model"
 
-    def __init__(self, model_dir: Path | str, config: ControlConfig | None = None) -> None:
+    def __init__(self, model_dir: Path | str, settings: Settings | None = None) -> None:
         from aisra.control import Controller
         from aisra.policy import OnnxPolicy
 
-        self.controller = Controller(OnnxPolicy(model_dir, intra_op_threads=1), config)
+        self.controller = Controller(OnnxPolicy(model_dir, intra_op_threads=1), settings)
 
     def reset(self) -> None:
         self.controller.reset()

@@ -68,7 +68,7 @@ class Event:
     x: float
     y: float
     kind: str
-    dark: bool = False  # a collision with a dark surface of the laser profile (sim.dropout)
+    dark: bool = False  # a collision with a dark surface of the laser profile (beam_dropouts)
 
 
 @dataclass

@@ -18,7 +18,7 @@ import numpy.typing as npt
 
 from aisra.mounting import Mounting
 from aisra.scan import ScanGeometry
-from sim.dropout import DropoutModel, DropoutProcess, dark_grid
+from sim.beam_dropouts import DropoutModel, DropoutProcess, dark_grid
 from sim.world import World
 
 FloatArray = npt.NDArray[np.float64]
@@ -35,8 +35,8 @@ class LaserConfig:
     noise_std: float = 0.01  # m, Gaussian, on every valid return
     dropout: float = 0.01  # chance that a return is missing (reported as 0.0)
     angle_min: float = 0.0
-    # A fitted sensor model (sim.profile, sim.dropout): structured dropouts, dead sectors, dark
-    # surfaces, spurious far returns, on top of (usually instead of) ``dropout``.
+    # A fitted sensor model (sim.profile, sim.beam_dropouts): structured dropouts, dead sectors,
+    # dark surfaces, spurious far returns, on top of (usually instead of) ``dropout``.
     dropout_model: DropoutModel | None = None
     # The laser's mounting on the robot (base_link → base_scan): yaw (rad, CCW) and offset (m).
     # Scans are cast from there; drivers get them in the base frame (``base_geometry``), and a
@@ -320,7 +320,8 @@ class Laser:
         valid: npt.NDArray[np.bool_],
         rng: np.random.Generator,
     ) -> np.ndarray:
-        """The fitted sensor model's invalid returns and spurious far returns (sim.dropout)."""
+        """The fitted sensor model's invalid returns and spurious far returns
+        (:mod:`sim.beam_dropouts`)."""
         m = self.config.dropout_model
         assert m is not None and self.process is not None
         valid &= ~self.process.draw(rng)

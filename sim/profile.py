@@ -2,7 +2,7 @@
 
 ``aisra-sim laser-profile BAG… -o profile.yaml`` reads the ``LaserScan`` messages of real bags,
 measures how their returns go missing (:func:`scan_statistics`, the same function that measures
-simulated scans), and fits the simulated laser's :class:`sim.dropout.DropoutModel` to them
+simulated scans), and fits the simulated laser's :class:`sim.beam_dropouts.DropoutModel` to them
 (:func:`fit_model`). A profile file holds both: ``statistics`` (what was measured, for the
 record and for checking the fit) and ``model`` (what the simulator draws from). Built-in
 profiles live in ``sim/profiles/*.yaml`` and are named without the suffix (``lds01``,
@@ -25,7 +25,7 @@ from aisra.errors import AisraError
 from data_tools.masks import BadProfile as _Bad
 from data_tools.masks import _map, _num
 from data_tools.masks import parse_model as _parse_model
-from sim.dropout import DropoutModel, DropoutProcess
+from sim.beam_dropouts import DropoutModel, DropoutProcess
 
 if TYPE_CHECKING:
     from sim.laser import LaserConfig

@@ -6,7 +6,8 @@ answers on ``cmd_vel``. The node runs with a private ``ROS_DOMAIN_ID`` and local
 the simulated time on ``/clock`` and stamps the scan with it, so the node's watchdog runs in
 simulated time (it holds while the simulator waits for an answer, however long that takes on the
 wall clock). Simulated time waits for each answer, so the score is the node's own, whatever the
-DDS latency. The node's parameters come from :func:`ros_nodes.params.control_parameters`.
+DDS latency. The node's parameters are the settings' changed ones
+(:meth:`aisra.settings.Settings.changed`) over the node's defaults.
 Importing this module needs rclpy.
 """
 
@@ -25,19 +26,16 @@ from sim.driver import Command
 from sim.laser import LaserConfig
 
 if TYPE_CHECKING:
-    from aisra.control import ControlConfig
+    from aisra.settings import Settings
 
 
-def sim_node_params(model_dir: Path | str, config: ControlConfig | None) -> dict[str, object]:
-    """The node's parameters for ``model_dir``, ``config`` and simulated time."""
-    from aisra.control import ControlConfig
-    from ros_nodes.params import control_parameters
-
+def sim_node_params(model_dir: Path | str, settings: Settings | None) -> dict[str, object]:
+    """The node's parameters for ``model_dir``, ``settings`` and simulated time."""
     return {
+        **(settings.changed() if settings is not None else {}),
         "model_dir": str(Path(model_dir).resolve()),
         "intra_op_threads": 1,
         "use_sim_time": True,
-        **control_parameters(config or ControlConfig()),
     }
 
 
@@ -54,7 +52,7 @@ class RosNodeDriver:
     def __init__(
         self,
         model_dir: Path | str,
-        config: ControlConfig | None = None,
+        settings: Settings | None = None,
         domain_id: int | None = None,
         timeout: float = 10.0,
         scan_period: float | None = None,
@@ -70,7 +68,7 @@ class RosNodeDriver:
         )
         self._logs = tempfile.TemporaryDirectory(prefix="aisra-sim-ros-")
         self.node = NodeProcess(
-            params=sim_node_params(model_dir, config),
+            params=sim_node_params(model_dir, settings),
             domain_id=domain_id,
             log_dir=self._logs.name,
         )

@@ -27,7 +27,7 @@ The suite file (YAML)::
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from aisra.errors import AisraError
+from aisra.settings import Settings
 from sim.engine import SimConfig
 from sim.world import World
 
@@ -73,11 +74,14 @@ class DriverSpec:
     name: str
     kind: str  # one of DRIVER_KINDS
     model: str | None = None  # the model directory, for kind "model"
-    front_blind: str = "free"  # kind "model": ControlConfig.front_blind (aisra.front_blind)
-    # kind "model": ControlConfig.clearance_distance (m; 0: off), clearance_memory (s) and
-    # clearance_turn (rad/s)
-    clearance: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    turn_hold: int = 0  # kind "model": ControlConfig.turn_hold (scans; 0: off)
+    # kind "model": the controller's settings that differ from the defaults, as node parameters
+    # (aisra.settings.Settings.changed(): plain values, so a task pickles for joblib and Dask)
+    settings: Mapping[str, Any] = field(default_factory=dict, hash=False)
+    params_file: str | None = None  # kind "model": the parameter file they came from, if any
+
+    def controller_settings(self) -> Settings:
+        """The :class:`aisra.settings.Settings` of a model driver."""
+        return Settings().with_values(self.settings)
 
 
 def default_suite() -> Suite:
@@ -204,58 +208,18 @@ def build_worlds(
     return out
 
 
-def parse_clearance(spec: str) -> tuple[float, float, float]:
-    """``off`` → (0, 0, 0); ``D``, ``D@M`` or ``D@M@T`` → (clearance_distance D m,
-    clearance_memory M s, clearance_turn T rad/s; M and T left out: ControlConfig's defaults)."""
-    from aisra.clearance import (
-        DEFAULT_CLEARANCE_HALF_WIDTH,
-        DEFAULT_CLEARANCE_MEMORY,
-        DEFAULT_CLEARANCE_TURN,
-        check_clearance,
-    )
-
-    if spec == "off":
-        return (0.0, 0.0, 0.0)
-    parts = spec.split("@")
-    try:
-        if len(parts) > 3:
-            raise ValueError(spec)
-        values = tuple(float(x) for x in parts)
-        d, m, t = values + (0.0, DEFAULT_CLEARANCE_MEMORY, DEFAULT_CLEARANCE_TURN)[len(values) :]
-    except ValueError:
-        raise AisraError(
-            f"clearance takes off, D, D@M or D@M@T (m @ s @ rad/s), got {spec!r}"
-        ) from None
-    check_clearance(d, DEFAULT_CLEARANCE_HALF_WIDTH, m, t)
-    return (d, m, t)
-
-
 def driver_specs(
     models: Sequence[str],
     references: Sequence[str],
-    front_blind: Sequence[str] = ("free",),
-    clearance: Sequence[str] = ("off",),
-    turn_hold: Sequence[int] = (0,),
+    variants: Sequence[tuple[str, str | Path | None, Settings]] = (),
 ) -> list[DriverSpec]:
-    """The models (named ``model``, or ``model:DIR`` when there are several), each with every
-    ``front_blind`` setting (``NAME[slow]`` etc. unless the one setting is ``free``), every
-    ``clearance`` setting (``off``, or ``D@M@T``: :func:`parse_clearance`; shown as
-    ``NAME[free,clear=D@M@T]`` unless the one setting is ``off``) and every ``turn_hold``
-    (scans; shown as ``hold=N`` unless the one setting is 0), then the reference drivers."""
-    from aisra.front_blind import FRONT_BLIND_MODES
-
-    clears = [(c, parse_clearance(c)) for c in dict.fromkeys(clearance)] or [
-        ("off", (0.0, 0.0, 0.0))
-    ]
-    settings = list(dict.fromkeys(front_blind)) or ["free"]
-    from aisra.control import check_turn_hold
-
-    holds = list(dict.fromkeys(turn_hold)) or [0]
-    for h in holds:
-        check_turn_hold(h)
-    for fb in settings:
-        if fb not in FRONT_BLIND_MODES:
-            raise AisraError(f"front_blind takes {', '.join(FRONT_BLIND_MODES)}, got {fb!r}")
+    """The models (named ``model``, or ``model:DIR`` when there are several), each once per
+    settings variant, then the reference drivers. A variant is ``(name, parameter file,
+    settings)`` (:func:`sim.settings_cli.settings_variants`), shown as ``NAME[name]`` when it
+    has a name; none given: the defaults."""
+    chosen = list(variants) or [("", None, Settings())]
+    if len({v[0] for v in chosen}) != len(chosen):
+        raise AisraError("two settings variants of the same name")
     specs: list[DriverSpec] = []
     names: set[str] = set()
     for m in models:
@@ -266,17 +230,11 @@ def driver_specs(
         while name in names:
             name, k = f"{base}#{k}", k + 1
         names.add(name)
-        for fb in settings:
-            for text, cl in clears:
-                for h in holds:
-                    tags = (
-                        ([] if settings == ["free"] else [fb])
-                        + ([] if [c for c, _ in clears] == ["off"] else [f"clear={text}"])
-                        + ([] if holds == [0] else [f"hold={h}"])
-                    )
-                    shown = f"{name}[{','.join(tags)}]" if tags else name
-                    model = str(Path(m).resolve())
-                    specs.append(DriverSpec(shown, "model", model, fb, cl, h))
+        model = str(Path(m).resolve())
+        for tag, path, settings in chosen:
+            shown = f"{name}[{tag}]" if tag else name
+            source = None if path is None else str(path)
+            specs.append(DriverSpec(shown, "model", model, settings.changed(), source))
     for r in references:
         if r not in REFERENCE_DRIVERS:
             raise AisraError(
@@ -293,17 +251,9 @@ def make_driver(spec: DriverSpec, seed: int) -> Any:
     from sim.explorer import ExplorerDriver
 
     if spec.kind == "model":
-        from aisra.control import ControlConfig
         from sim.drive import PolicyDriver
 
-        config = ControlConfig(
-            front_blind=spec.front_blind,  # type: ignore[arg-type]
-            clearance_distance=spec.clearance[0],
-            clearance_memory=spec.clearance[1],
-            clearance_turn=spec.clearance[2],
-            turn_hold=spec.turn_hold,
-        )
-        driver: Any = PolicyDriver(str(spec.model), config)
+        driver: Any = PolicyDriver(str(spec.model), spec.controller_settings())
         driver.name = spec.name
         return driver
     if spec.kind == "scripted":

@@ -54,34 +54,14 @@ def add_suite_command(sub: Any) -> argparse.ArgumentParser:
     )
     s.add_argument("-o", "--out", default="suite_out", help="directory for suite.json, .md, PNGs")
     s.add_argument(
-        "--front-blind",
-        default="free",
-        metavar="free|slow|stop[,…]",
-        help="the models' front_blind setting(s) (aisra.front_blind); several score each model "
-        "once per setting, as MODEL[setting] (free)",
-    )
-    s.add_argument(
-        "--clearance",
-        default="off",
-        metavar="off|D[@M][,…]",
-        help="the models' clearance check (aisra.clearance): D m of travel swept along the "
-        "command, M s of memory of valid returns; several score each model once per setting, as "
-        "MODEL[clear=D@M] (off)",
-    )
-    s.add_argument(
-        "--turn-hold",
-        default="0",
-        metavar="N[,…]",
-        help="the models' turn_hold (aisra.control): scans a turn on the spot keeps its "
-        "direction against a turn the other way; several score each model once per setting, as "
-        "MODEL[hold=N] (0: off)",
-    )
-    s.add_argument(
         "--laser-profile",
         metavar="PATH|NAME",
         help="the laser's sensor model for every episode: a profile YAML or a built-in name "
         "(lds01, clean); default: the plain LDS-01 model",
     )
+    from sim.settings_cli import add_settings_options
+
+    add_settings_options(s, several_files=True)
     return s
 
 
@@ -113,13 +93,9 @@ def cmd_suite(args: argparse.Namespace) -> int:
         worlds=_names(args.worlds),
         levels=_names(args.levels),
     )
-    try:
-        holds = [int(h) for h in _names(args.turn_hold)]
-    except ValueError:
-        raise AisraError(f"--turn-hold takes integers ≥ 0, got {args.turn_hold!r}") from None
-    drivers = driver_specs(
-        args.model, _names(args.drivers), _names(args.front_blind), _names(args.clearance), holds
-    )
+    from sim.settings_cli import settings_variants
+
+    drivers = driver_specs(args.model, _names(args.drivers), settings_variants(args))
     from sim.engine import SimConfig
     from sim.profile_cli import laser_config
 

@@ -276,9 +276,9 @@ def build_report(
                 "name": d.name,
                 "kind": d.kind,
                 "model": d.model,
-                "front_blind": d.front_blind,
-                "clearance": list(d.clearance),
-                "turn_hold": d.turn_hold,
+                # the controller's settings that differ from the defaults ({}: the defaults)
+                "settings": dict(d.settings) if d.kind == "model" else None,
+                "params_file": d.params_file,
             }
             for d in drivers
         ],
@@ -369,6 +369,22 @@ def verdict_table(report: dict[str, Any]) -> str:
     return _table(["pair", "metric", "mean difference", "95 % CI", "Wilcoxon p", "better"], rows)
 
 
+def settings_lines(report: dict[str, Any]) -> list[str]:
+    """Per model driver, the controller settings it used that are not the defaults (and the
+    parameter file they came from); none when every model driver used the defaults."""
+    from aisra.settings import yaml_value
+
+    models = [d for d in report["drivers"] if d["kind"] == "model"]
+    if not any(d.get("settings") or d.get("params_file") for d in models):
+        return []
+    lines = []
+    for d in models:
+        changed = ", ".join(f"{k} {yaml_value(v)}" for k, v in (d.get("settings") or {}).items())
+        source = f" ({d['params_file']})" if d.get("params_file") else ""
+        lines.append(f"{d['name']}{source}: {changed or 'the defaults'}")
+    return lines
+
+
 def markdown(report: dict[str, Any]) -> str:
     s = report["suite"]
     names = [d["name"] for d in report["drivers"]]
@@ -379,6 +395,7 @@ def markdown(report: dict[str, Any]) -> str:
         "",
         *[f"- **{line}**" for line in report["headline"]],
         "",
+        *_settings_section(report),
         "## Over the suite",
         "",
         overall_table(report),
@@ -428,6 +445,18 @@ def markdown(report: dict[str, Any]) -> str:
     return "\n".join(out)
 
 
+def _settings_section(report: dict[str, Any]) -> list[str]:
+    lines = settings_lines(report)
+    if not lines:
+        return []
+    return [
+        "## Controller settings (those not at their defaults)",
+        "",
+        *[f"- {x}" for x in lines],
+        "",
+    ]
+
+
 def summary_text(report: dict[str, Any]) -> str:
     """What the command prints: the headline and the main metrics per driver."""
     names = [d["name"] for d in report["drivers"]]
@@ -443,7 +472,8 @@ def summary_text(report: dict[str, Any]) -> str:
         f"suite {s['name']!r}: {s['worlds']} worlds × {s['runs_per_world']} runs × "
         f"{s['minutes_per_run']:g} min (mean [95 % CI] over runs)"
     )
-    return "\n".join([head, *lines, "", *[f"verdict: {h}" for h in report["headline"]]])
+    settings = [f"settings: {line}" for line in settings_lines(report)]
+    return "\n".join([head, *lines, *settings, "", *[f"verdict: {h}" for h in report["headline"]]])
 
 
 # --- figures ----------------------------------------------------------------------------------

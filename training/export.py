@@ -27,7 +27,7 @@ from training.nets import ExportGraph
 
 INPUT_NAME = "ranges"
 OUTPUT_NAME = "probabilities"
-FEATURES_NAME = "features"  # the MLP's last hidden layer, the input of aisra.readout
+FEATURES_NAME = "features"  # the MLP's last hidden layer, the input of aisra.adaptive_policy
 # What the oldest onnxruntime that pyproject allows (1.17) loads: ONNX IR 9 and the default
 # domain's opsets up to 20. Every exported graph is made for it (:func:`for_oldest_runtime`), so
 # a robot whose onnxruntime is a board's older build still runs our models. onnxruntime 1.17
@@ -120,7 +120,7 @@ def onnx_bytes(graph: nn.Module, beams: int, features: bool = False) -> bytes:
 
 
 def output_layer(data: bytes) -> tuple[bytes, dict[str, Any]]:
-    """Where the exported MLP's output layer is, for :mod:`aisra.readout`: the graph's
+    """Where the exported MLP's output layer is, for :mod:`aisra.adaptive_policy`: the graph's
     ``features → Gemm|MatMul(+Add) → Softmax`` node(s), as ``model.json``'s
     ``training.readout`` (``features``, ``weights``, ``bias``, ``layout``: ``"out_in"`` for a
     Gemm with ``transB`` (PyTorch's ``[classes, features]``), else ``"in_out"``). The exporter
@@ -167,8 +167,8 @@ def output_layer(data: bytes) -> tuple[bytes, dict[str, Any]]:
 
 def logit_margin(graph: ExportGraph, rows: npt.NDArray[np.float32] | None) -> float:
     """The median over ``rows`` of the top logit minus the mean of the others: the logit that
-    :mod:`aisra.readout` teaches a corrected class (the others 0), so that a correction is as
-    confident as the trained model typically is. 1 without rows."""
+    :mod:`aisra.adaptive_policy` teaches a corrected class (the others 0), so that a correction is
+    as confident as the trained model typically is. 1 without rows."""
     if rows is None or len(rows) == 0:
         return 1.0
     mlp: nn.Module = graph.mlp

@@ -45,7 +45,6 @@ import numpy.typing as npt
 
 from aisra.artifact import MODEL_JSON, MODEL_ONNX
 from aisra.atomic import write_json
-from aisra.control import DEFAULT_STOP_DISTANCE, DEFAULT_STOP_HALF_ANGLE
 from aisra.forward import (
     BASE_IN,
     COMMAND_IN,
@@ -62,6 +61,7 @@ from aisra.forward import (
 )
 from aisra.labels import BURGER_MAX_ANGULAR, BURGER_MAX_LINEAR
 from aisra.scan import canonical_angles
+from aisra.settings import Settings
 from training.esn import make_reservoir, pool_index
 
 FloatArray = npt.NDArray[np.float64]
@@ -488,7 +488,7 @@ def rotation_agreement(
     }
 
 
-def front_mask(beams: int, half_angle: float = DEFAULT_STOP_HALF_ANGLE) -> npt.NDArray[np.bool_]:
+def front_mask(beams: int, half_angle: float = Settings().stop_half_angle) -> npt.NDArray[np.bool_]:
     a = canonical_angles(beams)
     return np.abs(np.mod(a + math.pi, 2 * math.pi) - math.pi) <= half_angle + 1e-9
 
@@ -497,7 +497,7 @@ def evaluate(
     seqs: Sequence[ScanSequence],
     models: dict[str, LearnedForward] | None = None,
     horizons: Sequence[int] = HORIZONS,
-    stop_distance: float = DEFAULT_STOP_DISTANCE,
+    stop_distance: float = Settings().stop_distance,
 ) -> dict[str, dict[str, dict[str, float]]]:
     """``{predictor: {horizon: {median_m, p90_m, mean_m, stop_flip_share, beams}}}`` for the
     copy and rigid baselines and each of ``models``."""

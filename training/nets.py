@@ -59,7 +59,7 @@ class ExportGraph(nn.Module):
     With ``features`` (and an :class:`MLP`, whose last module is the output layer) it returns
     ``(probabilities, features)``: ``features`` the input of the output layer (the last hidden
     layer after its ReLU; the scaled ranges when there is no hidden layer), the features that
-    :mod:`aisra.readout` adapts the output layer on.
+    :mod:`aisra.adaptive_policy` adapts the output layer on.
     """
 
     scale: torch.Tensor

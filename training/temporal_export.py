@@ -137,7 +137,7 @@ def export_step_artifact(
     """Write the step graph and its ``model.json`` (kind, state shape, reset rules)."""
     graph, shape = step_graph(kind, estimator, scaler)
     data = step_onnx_bytes(graph, beams, shape)
-    if kind == "esn":  # where aisra.readout finds the readout it adapts on line
+    if kind == "esn":  # where aisra.adaptive_policy finds the readout it adapts on line
         readout: dict[str, Any] = {"weights": "W_out", "bias": "b_out", "features": STATE_OUT}
         readout["temperature"] = float(getattr(estimator, "temperature_", 1.0))
         training = (training or {}) | {"readout": readout}

@@ -21,9 +21,9 @@ from typing import Any
 
 import numpy as np
 
+from aisra.adaptive_policy import AdaptivePolicy, adaptable
 from aisra.artifact import read_meta
 from aisra.control import Controller
-from aisra.readout import AdaptivePolicy, adaptable
 from benchmarks.latency.temporal import GOAL_ESN_UNITS
 from benchmarks.latency.timing import Case
 from harness.synthetic import LDS01

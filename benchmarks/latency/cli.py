@@ -72,7 +72,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="skip the rows of the models with memory (history, ESN 200/400/1000 units), "
         "which are built into DIR/temporal (needs PyTorch)",
     )
-    return p
+    from sim.settings_cli import add_settings_options
+
+    return add_settings_options(p)  # the controller_step cases' settings
 
 
 def check_args(args: argparse.Namespace) -> None:
@@ -81,6 +83,9 @@ def check_args(args: argparse.Namespace) -> None:
         raise AisraError("--warmup must be at least 0")
     executors = parse_executors(args.executors)
     args.executors = executors
+    from sim.settings_cli import settings_from_args
+
+    args.settings = settings_from_args(args)
 
 
 def parse_executors(text: str) -> tuple[str, ...]:
@@ -123,7 +128,9 @@ def run(args: argparse.Namespace, argv: Sequence[str]) -> dict[str, Any]:
         from benchmarks.latency.temporal import build_temporal_models
 
         temporal = build_temporal_models(args.out / "temporal", seed=args.seed)
-    cfg = PerScanConfig(model_dir, args.scans, args.warmup, providers, args.seed, temporal)
+    cfg = PerScanConfig(
+        model_dir, args.scans, args.warmup, providers, args.seed, temporal, args.settings
+    )
     with progress_bar(args.scans, "per scan", unit="scan", quiet=args.quiet) as bar:
         per_scan = run_per_scan(cfg, progress=bar.update)
     add_ratios(per_scan["cases"])

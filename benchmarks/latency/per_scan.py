@@ -17,6 +17,7 @@ import numpy as np
 
 from aisra.errors import AisraError
 from aisra.policy import OnnxPolicy
+from aisra.settings import Settings
 from benchmarks.latency.models import dense_chain_from_onnx, torch_available, torch_forward
 from benchmarks.latency.report import PIPELINE_CASE
 from benchmarks.latency.sched import thread_sched_times
@@ -26,7 +27,8 @@ from harness.synthetic import FINE720, LDS01, as_message_ranges, room_ranges
 POOL = 256  # distinct scans cycled through
 PARITY_SCANS = 64
 PARITY_TOLERANCE = 1e-5  # max |Δ probability| between runtimes, float32
-CLEARANCE_DISTANCE = 0.1  # m, the setting docs/sim.md measures (aisra.clearance)
+# controller_step_clearance: the sweep of aisra.clearance on, at the travel docs/sim.md measures
+SWEEP = {"clearance_distance": 0.1}  # m
 
 
 @dataclass
@@ -38,18 +40,24 @@ class PerScanConfig:
     seed: int = 0
     # Models with memory to time beside the MLP (benchmarks.latency.temporal): {name: dir}.
     temporal_models: dict[str, Path] | None = None
+    # The controller's, for the controller_step cases (aisra-bench's --params-file and options).
+    settings: Settings | None = None
 
 
-def _controller_cases(policy: OnnxPolicy, pool: list) -> list[Case] | str:
-    """The full decision path ``aisra.control.Controller.step``, without and with the clearance
-    sweep (``clearance_distance`` :data:`CLEARANCE_DISTANCE`, the other settings' defaults), or
+def _controller_cases(
+    policy: OnnxPolicy, pool: list, settings: Settings | None = None
+) -> list[Case] | str:
+    """The full decision path ``aisra.control.Controller.step`` with ``settings`` (the
+    defaults when None), and the same with the clearance sweep on (:data:`SWEEP` on top), or
     why it is not timed."""
     try:
-        from aisra.control import ControlConfig, Controller
+        from aisra.control import Controller
     except ImportError as e:
         return f"aisra.control cannot be imported ({e})"
-    controller = Controller(policy)
-    swept = Controller(policy, ControlConfig(clearance_distance=CLEARANCE_DISTANCE))
+    chosen = settings or Settings()
+    controller = Controller(policy, chosen)
+    swept = Controller(policy, chosen.with_values(SWEEP))
+    (travel,) = SWEEP.values()
     return [
         Case(
             "controller_step",
@@ -59,7 +67,7 @@ def _controller_cases(policy: OnnxPolicy, pool: list) -> list[Case] | str:
         ),
         Case(
             "controller_step_clearance",
-            f"Controller.step with the clearance sweep ({CLEARANCE_DISTANCE} m)",
+            f"Controller.step with the clearance sweep ({travel} m)",
             lambda r: swept.step(r, LDS01),
             pool,
         ),
@@ -160,7 +168,7 @@ def run_per_scan(
                         scans360,
                     )
                 )
-    controller = _controller_cases(one, scans360)
+    controller = _controller_cases(one, scans360, cfg.settings)
     if isinstance(controller, str):
         skipped["controller_step"] = skipped["controller_step_clearance"] = controller
     else:
@@ -196,6 +204,8 @@ def run_per_scan(
             None if before is None or after is None else (after.wait_ns - before.wait_ns) / wall_ns
         ),
         "parity_ok": all(v <= PARITY_TOLERANCE for v in parity.values()),
+        # the controller_step cases' settings that differ from the defaults
+        "controller_settings": (cfg.settings or Settings()).changed(),
         "skipped": skipped,
     }
 

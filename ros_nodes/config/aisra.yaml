@@ -1,46 +1,28 @@
-# Every parameter of the aisra_inference node, with its default.
-# aisra-node --ros-args --params-file ros_nodes/config/aisra.yaml -p model_dir:=/path/to/model
-# (a -p on the command line overrides this file). Units: m, rad, s, m/s, rad/s.
-# Those marked (read-only) are fixed at start-up; the others, and velocities.<class>, can be
-# changed while the node runs: ros2 param set /aisra_inference stop_distance 0.3
+# Every parameter of the aisra_inference node, with its default. Generated from the
+# settings schema (aisra/settings.py) by scripts/generate_settings.py: do not edit.
+#   aisra-node --ros-args --params-file aisra.yaml -p model_dir:=/path/to/model
+# ROS applies the parameter sources in the order given, the last one winning: a
+# -p after --params-file overrides the file. Those marked (read-only) are fixed at
+# start-up; the others, and velocities.<class>, can change while the node runs:
+#   ros2 param set /aisra_inference stop_distance 0.3
 /**:
   ros__parameters:
+    # -- model
     # directory holding model.onnx and model.json (required) (read-only)
-    model_dir: ""
+    # model_dir: (required: -p model_dir:=...)
     # onnxruntime execution providers in order of preference (read-only)
     providers: ["CPUExecutionProvider"]
     # onnxruntime intra-op threads (0: onnxruntime's default) (read-only)
     intra_op_threads: 1
-    # publish geometry_msgs/TwistStamped (stamped with the scan's stamp) (read-only)
-    use_stamped: false
-    # frame_id of a TwistStamped (read-only)
-    frame_id: "base_link"
-    # factor on every class's linear velocity
-    linear_scale: 1.0
-    # factor on every class's angular velocity
-    angular_scale: 1.0
+    # -- safety
     # m; a valid return nearer than this in the front sector stops forward motion (measured from the laser; from the base origin when laser_x/laser_y are set)
     stop_distance: 0.2
     # rad; half-width of the front sector of the stop zone (0.5236 = 30°)
-    stop_half_angle: 0.5235987755982988  # 30°
-    # s without a scan before the watchdog publishes a zero velocity
-    scan_timeout: 0.5
-    # a forward model of the laser (aisra.forward): ride through scan dropouts on predicted scans ('' = off: the watchdog alone) (read-only)
-    forward_model_dir: ""
-    # s; at most this much driving on predicted scans per dropout, then stop (hard bound) (read-only)
-    blind_horizon: 1.0
-    # factor on both velocities while driving on predicted scans (read-only)
-    blind_speed_scale: 0.5
-    # below this top probability the node stops or holds
-    min_confidence: 0.0
-    # 'stop' or 'hold' (the last command) below min_confidence
-    low_confidence: "stop"
-    # majority vote over the last N predictions (1: off)
-    smoothing: 1
-    # m/s; |linear| is clamped to this
-    max_linear: 0.22
-    # rad/s; |angular| is clamped to this
-    max_angular: 2.84
+    stop_half_angle: 0.5235987755982988
+    # m; a valid return nearer than this in the rear sector stops backward motion (0: no rear check)
+    rear_stop_distance: 0.2
+    # rad; half-width of the rear sector, around straight behind
+    rear_half_angle: 0.5235987755982988
     # a mostly invalid stop sector: 'free' (drive on), 'slow' (scale forward speed by front_blind_scale) or 'stop' (no forward motion)
     front_blind: "free"
     # share of the stop sector's beams that must be invalid for the front to count as blind
@@ -49,23 +31,46 @@
     front_blind_scale: 0.5
     # consecutive blind scans before front_blind acts
     front_blind_scans: 1
-    # m of travel swept along the command: forward motion stops when the footprint would meet a valid return, current or remembered (0: off)
+    # m; travel swept along the command: forward motion stops when the footprint would meet a valid return, current or remembered (0: off)
     clearance_distance: 0.0
     # m; the swept footprint's radius (the robot's plus a margin)
     clearance_half_width: 0.125
-    # s a valid return is remembered for the clearance sweep, moved by the commands sent
+    # s; how long a valid return is remembered for the clearance sweep, moved by the commands sent
     clearance_memory: 0.4
     # rad/s; a blocked command that does not turn turns in place away from what blocks it (0: it stands)
     clearance_turn: 1.0
-    # scans after a turn on the spot within which a turn on the spot the other way is turned round (0: off)
+    # m/s; |linear| is clamped to this
+    max_linear: 0.22
+    # rad/s; |angular| is clamped to this
+    max_angular: 2.84
+    # -- behaviour
+    # below this top probability the node stops or repeats its last command
+    min_confidence: 0.0
+    # below min_confidence: 'stop', or 'last' (repeat the last command)
+    low_confidence: "stop"
+    # majority vote over the last N predictions (1: off)
+    smoothing: 1
+    # scans; scans after a turn on the spot within which a turn on the spot the other way is turned round (0: off)
     turn_hold: 0
+    # -- velocity
+    # factor on every class's linear velocity
+    linear_scale: 1.0
+    # factor on every class's angular velocity
+    angular_scale: 1.0
+    # -- node
+    # publish geometry_msgs/TwistStamped (stamped with the scan's stamp) (read-only)
+    use_stamped: false
+    # frame_id of a TwistStamped (read-only)
+    frame_id: "base_link"
+    # s; without a scan for this long the watchdog publishes a zero velocity
+    scan_timeout: 0.5
     # drive from start-up (else wait for ~/enable) (read-only)
     start_enabled: true
-    # s between /diagnostics messages (read-only)
+    # s; between /diagnostics messages (read-only)
     diagnostics_period: 1.0
     # rclpy executor: 'single' (SingleThreadedExecutor) or 'events' (rclpy.experimental.EventsExecutor: Jazzy's rclpy >= 7.1.4, Kilted) (read-only)
     executor: "single"
-    # Where the laser sits on the robot (see docs/node.md, "The laser's mounting"):
+    # -- mounting
     # the robot's frame: model input and stop zone are in it (TF: base_frame -> scan frame) (read-only)
     base_frame: "base_link"
     # take the laser's mounting from TF when tf2_ros can be imported (else laser_*) (read-only)
@@ -78,7 +83,14 @@
     laser_y: 0.0
     # the laser is mounted upside down (its scan is mirrored) (read-only)
     laser_upside_down: false
-    # Teleop and learning from corrections (see docs/node.md, "Learning from corrections"):
+    # -- ride-through
+    # a forward model of the laser (aisra.forward): ride through scan dropouts on predicted scans ('' = off: the watchdog alone) (read-only)
+    forward_model_dir: ""
+    # s; at most this much driving on predicted scans per dropout, then stop (hard bound) (read-only)
+    ride_through_horizon: 1.0
+    # factor on both velocities while driving on predicted scans (read-only)
+    ride_through_speed_scale: 0.5
+    # -- teleop
     # the person's Twist (TwistStamped with teleop_stamped) while they drive; '' = none (read-only)
     teleop_topic: "teleop_cmd_vel"
     # teleop_topic carries TwistStamped (read-only)
@@ -91,12 +103,11 @@
     joy_axis_linear: 1
     # Joy axis for angular.z (1.0: max_angular)
     joy_axis_angular: 0
-    # s after the person's last command that they still drive (the model is overridden)
+    # s; after the person's last command they still drive (the model is overridden)
     teleop_timeout: 0.5
     # publish the person's command on cmd_vel (false: a twist_mux does; stay silent)
     teleop_forward: true
-    # the stop zone also stops the person's forward motion
-    teleop_stop_zone: true
+    # -- adapt
     # learn the readout from the person's commands (RLS; ~/adapt)
     adapt: false
     # RLS forgetting factor λ; remembers about 1/(1-λ) corrections (1.0: never forgets)
@@ -109,7 +120,5 @@
     adapt_max_drift: 1.0
     # where ~/save writes the adapted model ('' = <model_dir>-adapted-<UTC time>)
     adapt_save_dir: ""
-    # Per-class [linear, angular] overrides of model.json's velocities (doubles, live), e.g.:
-    # velocities:
-    #   forward: [0.15, 0.0]
-    #   left: [0.0, 1.0]
+    # velocities.<class>: [linear, angular] replaces model.json's (live), e.g.
+    # velocities.forward: [0.15, 0.0]

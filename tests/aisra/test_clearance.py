@@ -20,16 +20,17 @@ import numpy as np
 import numpy.typing as npt
 import pytest
 
-from aisra.clearance import CLEARANCE, Clearance, check_clearance
-from aisra.control import ControlConfig, Controller
+from aisra.clearance import CLEARANCE, Clearance
+from aisra.control import Controller
 from aisra.errors import AisraError
 from aisra.policy import OnnxPolicy
+from aisra.settings import Settings
 from harness.synthetic import canonical_geometry, class_ranges
 
 G360 = canonical_geometry(360)
 # the sweep alone: no memory, no turning away
-ON = ControlConfig(clearance_distance=0.10, clearance_memory=0.0, clearance_turn=0.0)
-REMEMBER = ControlConfig(clearance_distance=0.10, clearance_memory=0.3, clearance_turn=0.0)
+ON = Settings(clearance_distance=0.10, clearance_memory=0.0, clearance_turn=0.0)
+REMEMBER = Settings(clearance_distance=0.10, clearance_memory=0.3, clearance_turn=0.0)
 
 
 def forward_scene(**beams: float) -> npt.NDArray[np.float32]:
@@ -43,8 +44,8 @@ def forward_scene(**beams: float) -> npt.NDArray[np.float32]:
 def test_off_is_todays_behaviour(policy: OnnxPolicy) -> None:
     c = Controller(policy)
     # off by default; the rest is the measured setting, which clearance_distance 0.1 turns on
-    assert (c.config.clearance_distance, c.config.clearance_half_width) == (0.0, 0.125)
-    assert (c.config.clearance_memory, c.config.clearance_turn) == (0.4, 1.0)
+    assert (c.settings.clearance_distance, c.settings.clearance_half_width) == (0.0, 0.125)
+    assert (c.settings.clearance_memory, c.settings.clearance_turn) == (0.4, 1.0)
     d = c.step(forward_scene(b45=0.15), G360)
     assert (d.class_name, d.reason) == ("forward", "")
     assert (d.linear, d.angular) == pytest.approx((0.15, 0.0))
@@ -56,19 +57,19 @@ def test_one_beam_in_the_corridor_blocks_forward_motion(policy: OnnxPolicy) -> N
     d = c.step(forward_scene(b45=0.15), G360)
     assert (d.class_name, d.reason) == ("forward", CLEARANCE)
     assert (d.linear, d.angular) == (0.0, 0.0)
-    assert c.stats.clearance == 1 and c.stats.stop_zone == 0
+    assert c.stats.events["clearance"] == 1 and c.stats.events["stop_zone"] == 0
     # two beams side by side: the same
     assert c.step(forward_scene(b44=0.15, b45=0.15), G360).reason == CLEARANCE
 
 
 def test_clearance_turn_turns_away_from_what_blocks(policy: OnnxPolicy) -> None:
-    c = Controller(policy, ControlConfig(clearance_distance=0.10, clearance_memory=0.0))
+    c = Controller(policy, Settings(clearance_distance=0.10, clearance_memory=0.0))
     d = c.step(forward_scene(b45=0.15), G360)  # the point is on the left: turn right
     assert (d.reason, d.linear, d.angular) == (CLEARANCE, 0.0, -1.0)
     d = c.step(forward_scene(b315=0.15), G360)  # on the right: turn left
     assert (d.reason, d.linear, d.angular) == (CLEARANCE, 0.0, 1.0)
     assert c.step(forward_scene(), G360).angular == 0.0  # nothing in the way: as predicted
-    capped = Controller(policy, ControlConfig(clearance_distance=0.1, clearance_turn=5.0))
+    capped = Controller(policy, Settings(clearance_distance=0.1, clearance_turn=5.0))
     assert capped.step(forward_scene(b45=0.15), G360).angular == -2.84  # at most max_angular
 
 
@@ -99,7 +100,7 @@ def test_a_return_seen_last_scan_and_invalid_now_is_remembered(policy: OnnxPolic
 def test_reconfiguring_the_sweep_forgets_what_it_remembered(policy: OnnxPolicy) -> None:
     c = Controller(policy, REMEMBER)
     assert c.step(forward_scene(b45=0.15), G360).reason == CLEARANCE
-    c.reconfigure(ControlConfig())  # off
+    c.reconfigure(Settings())  # off
     assert c.step(forward_scene(b45=0.15), G360).reason == ""
     c.reconfigure(REMEMBER)  # on again: what was seen while it was off is not remembered
     assert c.step(forward_scene(b45=0.0), G360).reason == ""
@@ -168,14 +169,15 @@ def test_a_long_sweep_leaves_no_gap_between_its_poses() -> None:
 
 
 def test_the_command_sent_is_what_moves_the_memory(policy: OnnxPolicy) -> None:
-    """A person's command that went out instead of the controller's (Controller.sent)."""
+    """A person's command that went out instead of the policy's (``command=``) moves the
+    remembered returns by its own motion."""
     far = forward_scene(b0=0.26)  # 0.26 m ahead: 0.16 m after the sweep, clear of it
+    fast = REMEMBER.with_values({"max_linear": 0.5})
     for person, reason in ((None, ""), ((0.5, 0.0), CLEARANCE)):
-        c = Controller(policy, REMEMBER)
-        d = c.step(far, G360, 0.0)
-        assert d.reason == "" and d.linear < 0.2  # the controller's own: 0.15 m/s, 0.03 m
-        if person is not None:
-            c.sent(*person)  # the person drove on at 0.5 m/s: 0.10 m in 0.2 s
+        c = Controller(policy, fast)
+        d = c.step(far, G360, 0.0, command=person)
+        assert d.reason == ""  # 0.15 m/s (0.03 m) or the person's 0.5 m/s (0.10 m in 0.2 s)
+        assert d.linear == (0.15 if person is None else 0.5)
         assert c.step(forward_scene(), G360, 0.2).reason == reason
 
 
@@ -208,9 +210,7 @@ def test_bad_settings_are_refused(
 ) -> None:
     turn = -1.0 if says == "clearance_turn" else 0.0
     with pytest.raises(AisraError, match=says):
-        check_clearance(distance, half_width, memory, turn)
-    with pytest.raises(AisraError, match=says):
-        ControlConfig(
+        Settings(
             clearance_distance=distance,
             clearance_half_width=half_width,
             clearance_memory=memory,

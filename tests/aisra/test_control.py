@@ -21,7 +21,6 @@ from aisra.control import (
     STOP_ZONE,
     STOPPED,
     UNUSABLE_SCAN,
-    ControlConfig,
     Controller,
     velocity_table,
 )
@@ -29,6 +28,7 @@ from aisra.errors import AisraError
 from aisra.labels import CLASS_NAMES
 from aisra.policy import OnnxPolicy
 from aisra.scan import ScanGeometry
+from aisra.settings import Settings
 from harness.synthetic import canonical_geometry, class_bearing, class_ranges
 
 G360 = canonical_geometry(360)
@@ -104,9 +104,9 @@ def test_other_sensors_are_resampled(policy: OnnxPolicy, geometry: ScanGeometry)
     assert got == names
 
 
-def all_forward() -> ControlConfig:
+def all_forward() -> Settings:
     """Every class drives forward, so the stop zone alone decides the linear part."""
-    return ControlConfig(velocities={n: (0.1, 0.3) for n in CLASS_NAMES})
+    return Settings(velocities={n: (0.1, 0.3) for n in CLASS_NAMES})
 
 
 @pytest.mark.parametrize(
@@ -123,7 +123,7 @@ def test_stop_zone_suppresses_forward_motion(policy: OnnxPolicy, geometry: ScanG
     assert d.angular == 0.3  # turning stays allowed
     assert d.reason == STOP_ZONE
     assert d.nearest_front == pytest.approx(0.15)
-    assert c.stats.stop_zone == 1
+    assert c.stats.events["stop_zone"] == 1
 
 
 def test_stop_zone_only_counts_valid_returns_in_the_sector(policy: OnnxPolicy) -> None:
@@ -139,7 +139,7 @@ def test_stop_zone_only_counts_valid_returns_in_the_sector(policy: OnnxPolicy) -
     r[30] = 0.19
     d = c.step(r, G360)
     assert (d.reason, d.nearest_front) == (STOP_ZONE, pytest.approx(0.19))
-    narrow = Controller(policy, ControlConfig(stop_half_angle=math.radians(20)))
+    narrow = Controller(policy, Settings(stop_half_angle=math.radians(20)))
     d = narrow.step(r, G360)
     assert (d.reason, d.nearest_front) == ("", 2.5)
 
@@ -157,7 +157,7 @@ def test_a_zero_return_is_missing_even_where_range_min_is_zero(policy: OnnxPolic
 
 
 def test_stop_zone_keeps_backing_away(policy: OnnxPolicy) -> None:
-    c = Controller(policy, ControlConfig(velocities={n: (-0.1, 0.0) for n in CLASS_NAMES}))
+    c = Controller(policy, Settings(velocities={n: (-0.1, 0.0) for n in CLASS_NAMES}))
     r = scene("forward")
     r[0] = 0.13
     d = c.step(r, G360)
@@ -169,7 +169,7 @@ def test_masks_are_made_once_per_geometry(policy: OnnxPolicy) -> None:
     for _ in range(3):
         c.step(scan("forward", G360), G360)
         c.step(scan("forward", G720), G720)
-    assert len(c._masks) == 2
+    assert len(c._sectors) == 4  # the front and the rear sector of each
 
 
 UNUSABLE = {
@@ -201,8 +201,8 @@ def test_low_confidence_stops_or_holds(policy: OnnxPolicy) -> None:
     assert Controller(policy).step(ambiguous, G360).confidence == pytest.approx(
         TWO_SECTORS, abs=1e-5
     )
-    stop = Controller(policy, ControlConfig(min_confidence=0.75))
-    hold = Controller(policy, ControlConfig(min_confidence=0.75, low_confidence="hold"))
+    stop = Controller(policy, Settings(min_confidence=0.75))
+    hold = Controller(policy, Settings(min_confidence=0.75, low_confidence="last"))
     for c in (stop, hold):
         assert c.step(scene("forward_left"), G360).reason == ""
     d = stop.step(ambiguous, G360)
@@ -210,14 +210,14 @@ def test_low_confidence_stops_or_holds(policy: OnnxPolicy) -> None:
     assert d.probabilities.shape == (9,)  # the unsure prediction is still reported
     d = hold.step(ambiguous, G360)
     assert (d.linear, d.angular, d.reason, d.class_index) == (0.10, 0.8, LOW_CONFIDENCE, -1)
-    assert stop.stats.low_confidence == hold.stats.low_confidence == 1
+    assert stop.stats.events["low_confidence"] == hold.stats.events["low_confidence"] == 1
     hold.stop()  # forgets the held command
     d = hold.step(ambiguous, G360)
     assert (d.linear, d.angular, d.reason) == (0.0, 0.0, LOW_CONFIDENCE)
 
 
 def test_a_held_command_still_meets_the_stop_zone(policy: OnnxPolicy) -> None:
-    hold = Controller(policy, ControlConfig(min_confidence=0.75, low_confidence="hold"))
+    hold = Controller(policy, Settings(min_confidence=0.75, low_confidence="last"))
     assert hold.step(scene("forward_left"), G360).linear == 0.10
     r = scene("forward", "left")
     r[0] = 0.15
@@ -226,7 +226,7 @@ def test_a_held_command_still_meets_the_stop_zone(policy: OnnxPolicy) -> None:
 
 
 def test_low_confidence_predictions_do_not_vote(policy: OnnxPolicy) -> None:
-    c = Controller(policy, ControlConfig(smoothing=3, min_confidence=0.75))
+    c = Controller(policy, Settings(smoothing=3, min_confidence=0.75))
     seq = [scene("right"), scene("forward", "left"), scene("forward", "left"), scene("left")]
     got = [(d.class_name, d.reason) for d in (c.step(r, G360) for r in seq)]
     # right | unsure | unsure | right,left → left (tie: newest)
@@ -234,7 +234,7 @@ def test_low_confidence_predictions_do_not_vote(policy: OnnxPolicy) -> None:
 
 
 def test_smoothing_is_a_majority_vote(policy: OnnxPolicy) -> None:
-    c = Controller(policy, ControlConfig(smoothing=3))
+    c = Controller(policy, Settings(smoothing=3))
     seq = ["left", "right", "right", "left", "left", "stop"]
     got = [c.step(scan(n), G360).class_name for n in seq]
     # left | left,right → right (tie: newest) | right | right | left | left
@@ -244,7 +244,7 @@ def test_smoothing_is_a_majority_vote(policy: OnnxPolicy) -> None:
 
 
 def test_watchdog_stop_and_reset(policy: OnnxPolicy) -> None:
-    c = Controller(policy, ControlConfig(smoothing=3))
+    c = Controller(policy, Settings(smoothing=3))
     for name in ("left", "left", "right"):
         c.step(scene(name), G360)
     assert c.step(scene("right"), G360).class_name == "right"  # left,right,right
@@ -261,23 +261,33 @@ def test_watchdog_stop_and_reset(policy: OnnxPolicy) -> None:
     # The vote window is gone: a single "left" wins at once, where the old window said right.
     assert c.step(scene("left"), G360).class_name == "left"
     c.step(scene("left"), G360)
-    before = (c.stats.scans, c.stats.low_confidence, c.stats.unusable, c.stats.stop_zone)
+    before = (
+        c.stats.scans,
+        c.stats.events["low_confidence"],
+        c.stats.unusable,
+        c.stats.events["stop_zone"],
+    )
     c.reset()
     assert c.step(scene("forward"), G360).class_name == "forward"
-    assert (c.stats.scans, c.stats.low_confidence, c.stats.unusable, c.stats.stop_zone) == (
+    assert (
+        c.stats.scans,
+        c.stats.events["low_confidence"],
+        c.stats.unusable,
+        c.stats.events["stop_zone"],
+    ) == (
         before[0] + 1,
         *before[1:],
     )  # the counters stay
 
 
 def test_velocities_are_scaled_and_clamped(policy: OnnxPolicy) -> None:
-    c = Controller(policy, ControlConfig(linear_scale=10.0, angular_scale=-10.0))
+    c = Controller(policy, Settings(linear_scale=10.0, angular_scale=-10.0))
     d = c.step(scene("forward_left"), G360)
     assert (d.linear, d.angular) == (0.22, -2.84)  # 1.0 and −8.0 clamped to the Burger's limits
-    c = Controller(policy, ControlConfig(max_linear=0.05, max_angular=0.5))
+    c = Controller(policy, Settings(max_linear=0.05, max_angular=0.5))
     d = c.step(scene("backward_right"), G360)
     assert (d.linear, d.angular) == (-0.05, -0.5)
-    table = velocity_table(policy.classes, policy.meta.velocities, ControlConfig(linear_scale=0.5))
+    table = velocity_table(policy.classes, policy.meta.velocities, Settings(linear_scale=0.5))
     assert table.shape == (9, 2)
     assert table[CLASS_NAMES.index("forward")].tolist() == pytest.approx([0.075, 0.0])
     assert table[CLASS_NAMES.index("backward")].tolist() == pytest.approx([-0.05, 0.0])
@@ -285,12 +295,12 @@ def test_velocities_are_scaled_and_clamped(policy: OnnxPolicy) -> None:
 
 
 def test_unknown_model_velocities_are_zero_not_nan() -> None:
-    table = velocity_table(["forward", "left"], {"forward": [math.inf, 0.1]}, ControlConfig())
+    table = velocity_table(["forward", "left"], {"forward": [math.inf, 0.1]}, Settings())
     assert table.tolist() == [[0.22, 0.1], [0.0, 0.0]]  # +inf clamps; no velocity means stand
 
 
 def test_overrides_replace_model_velocities(policy: OnnxPolicy) -> None:
-    c = Controller(policy, ControlConfig(velocities={"left": (0.05, 0.5)}, angular_scale=2.0))
+    c = Controller(policy, Settings(velocities={"left": (0.05, 0.5)}, angular_scale=2.0))
     d = c.step(scene("left"), G360)
     assert (d.linear, d.angular) == (0.05, 1.0)
     d = c.step(scene("right"), G360)
@@ -300,17 +310,17 @@ def test_overrides_replace_model_velocities(policy: OnnxPolicy) -> None:
 @pytest.mark.parametrize(
     "config",
     [
-        ControlConfig(stop_distance=math.nan),
-        ControlConfig(stop_half_angle=30.0),
-        ControlConfig(min_confidence=1.5),
-        ControlConfig(low_confidence="drift"),  # type: ignore[arg-type]
-        ControlConfig(smoothing=0),
-        ControlConfig(max_linear=math.inf),
-        ControlConfig(linear_scale=math.nan),
-        ControlConfig(velocities={"sideways": (0.1, 0.0)}),
-        ControlConfig(velocities={"left": (0.1, math.nan)}),
+        Settings(stop_distance=math.nan),
+        Settings(stop_half_angle=30.0),
+        Settings(min_confidence=1.5),
+        Settings(low_confidence="drift"),  # type: ignore[arg-type]
+        Settings(smoothing=0),
+        Settings(max_linear=math.inf),
+        Settings(linear_scale=math.nan),
+        Settings(velocities={"sideways": (0.1, 0.0)}),
+        Settings(velocities={"left": (0.1, math.nan)}),
     ],
 )
-def test_bad_configs_are_refused(policy: OnnxPolicy, config: ControlConfig) -> None:
+def test_bad_configs_are_refused(policy: OnnxPolicy, config: Settings) -> None:
     with pytest.raises(AisraError):
         Controller(policy, config)

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from aisra.control import STOP_ZONE, ControlConfig, Controller
+from aisra.control import STOP_ZONE, Controller
 from aisra.errors import ModelError
 from aisra.forward import (
     STOP,
@@ -22,6 +22,7 @@ from aisra.forward import (
 )
 from aisra.policy import OnnxPolicy
 from aisra.scan import canonical_angles
+from aisra.settings import Settings
 
 RMAX = 3.5
 SIGNED = np.where(
@@ -130,7 +131,7 @@ def drive(ride: RideThrough, t0: float, t1: float, dt: float) -> list[tuple[floa
 
 
 @pytest.mark.parametrize("horizon", [0.0, 0.3, 1.0, 2.5])
-def test_blind_time_never_exceeds_the_horizon(policy: OnnxPolicy, horizon: float) -> None:
+def test_ride_time_never_exceeds_the_horizon(policy: OnnxPolicy, horizon: float) -> None:
     ctl = Controller(policy)
     ride = RideThrough(CopyForward(), ctl, RideConfig(horizon, 0.5))
     ride.on_real(forward_scene(), 0.22, 0.0, now=0.0)
@@ -140,7 +141,7 @@ def test_blind_time_never_exceeds_the_horizon(policy: OnnxPolicy, horizon: float
     assert len(stops) == 1  # once, then nothing until a real scan
     assert len(blind) == math.floor(horizon / 0.2 + 1e-9)
     assert stops[0] - 0.2 <= horizon + 1e-9  # from the first blind step to the stop
-    assert ride.blind_time <= horizon + 1e-9
+    assert ride.ride_time <= horizon + 1e-9
     assert ride.dropouts == (1 if horizon >= 0 else 0)
     for _, a in blind:
         assert a.linear == pytest.approx(0.5 * ctl.table[0][0])
@@ -149,7 +150,7 @@ def test_blind_time_never_exceeds_the_horizon(policy: OnnxPolicy, horizon: float
 def test_blind_commands_are_scaled_and_stop_zone_acts_on_predicted_ranges(
     policy: OnnxPolicy,
 ) -> None:
-    ctl = Controller(policy, ControlConfig(stop_distance=0.2))
+    ctl = Controller(policy, Settings(stop_distance=0.2))
     wall = forward_scene()
     near = wall.copy()
     near[0] = 0.1  # the model predicts an obstacle 10 cm ahead
@@ -169,12 +170,12 @@ def test_the_first_real_scan_ends_blind_driving(policy: OnnxPolicy) -> None:
     assert ride.tick(0.19) is None  # not yet a scan period
     assert ride.tick(0.2) not in (None, STOP)
     assert ride.tick(0.4) not in (None, STOP)
-    assert ride.blind
+    assert ride.riding
     ride.on_real(forward_scene(), 0.22, 0.0, now=0.45)
-    assert not ride.blind
+    assert not ride.riding
     assert ride.tick(0.5) is None and ride.tick(0.64) is None  # a period after the real one
-    assert ride.blind_steps == 2 and ride.dropouts == 1
-    assert ride.blind_time == pytest.approx(0.25)
+    assert ride.ride_steps == 2 and ride.dropouts == 1
+    assert ride.ride_time == pytest.approx(0.25)
     # a new dropout gets the whole horizon again
     acts = drive(ride, 0.65, 5.0, 0.01)
     assert sum(a != STOP for _, a in acts) == 5 and ride.dropouts == 2
@@ -192,7 +193,7 @@ def test_without_a_real_scan_nothing_is_driven(policy: OnnxPolicy) -> None:
 
 
 def test_ride_config_is_checked() -> None:
-    with pytest.raises(Exception, match="blind_speed_scale"):
+    with pytest.raises(Exception, match="ride_through_speed_scale"):
         RideConfig(1.0, 1.5).validate()
-    with pytest.raises(Exception, match="blind_horizon"):
+    with pytest.raises(Exception, match="ride_through_horizon"):
         RideConfig(math.nan, 0.5).validate()

@@ -17,10 +17,11 @@ import numpy as np
 import numpy.typing as npt
 import pytest
 
-from aisra.control import FRONT_BLIND, STOP_ZONE, ControlConfig, Controller
+from aisra.control import FRONT_BLIND, STOP_ZONE, Controller
 from aisra.errors import AisraError
 from aisra.front_blind import invalid_share
 from aisra.policy import OnnxPolicy
+from aisra.settings import Settings
 from harness.synthetic import canonical_geometry, class_ranges
 
 G360 = canonical_geometry(360)
@@ -36,7 +37,7 @@ def blind_scan(invalid: int = 61, value: float = 0.0) -> npt.NDArray[np.float32]
 
 def test_free_is_todays_behaviour(policy: OnnxPolicy) -> None:
     c = Controller(policy)
-    assert c.config.front_blind == "free"
+    assert c.settings.front_blind == "free"
     d = c.step(blind_scan(), G360)
     assert (d.class_name, d.reason) == ("forward_left", "")
     assert (d.linear, d.angular) == pytest.approx((0.10, 0.8))
@@ -44,15 +45,15 @@ def test_free_is_todays_behaviour(policy: OnnxPolicy) -> None:
 
 
 def test_stop_suppresses_forward_motion_and_keeps_turning(policy: OnnxPolicy) -> None:
-    c = Controller(policy, ControlConfig(front_blind="stop"))
+    c = Controller(policy, Settings(front_blind="stop"))
     d = c.step(blind_scan(), G360)
     assert (d.class_name, d.reason) == ("forward_left", FRONT_BLIND)
     assert (d.linear, d.angular) == pytest.approx((0.0, 0.8))
-    assert c.stats.front_blind == 1 and c.stats.stop_zone == 0
+    assert c.stats.events["front_blind"] == 1 and c.stats.events["stop_zone"] == 0
 
 
 def test_slow_scales_forward_speed(policy: OnnxPolicy) -> None:
-    c = Controller(policy, ControlConfig(front_blind="slow", front_blind_scale=0.4))
+    c = Controller(policy, Settings(front_blind="slow", front_blind_scale=0.4))
     d = c.step(blind_scan(), G360)
     assert d.reason == FRONT_BLIND
     assert (d.linear, d.angular) == pytest.approx((0.04, 0.8))
@@ -60,7 +61,7 @@ def test_slow_scales_forward_speed(policy: OnnxPolicy) -> None:
 
 def test_the_share_threshold_is_a_share_of_the_stop_sector(policy: OnnxPolicy) -> None:
     assert invalid_share(blind_scan(49), G360, FRONT) == pytest.approx(49 / 61)
-    c = Controller(policy, ControlConfig(front_blind="stop", front_blind_share=0.8))
+    c = Controller(policy, Settings(front_blind="stop", front_blind_share=0.8))
     assert c.step(blind_scan(48), G360).linear == pytest.approx(0.10)  # 0.787: not blind
     assert c.step(blind_scan(49), G360).linear == 0.0  # 0.803: blind
     # Returns beyond range_max (3.5 m) are invalid too; a clear front is not blind.
@@ -69,7 +70,7 @@ def test_the_share_threshold_is_a_share_of_the_stop_sector(policy: OnnxPolicy) -
 
 
 def test_it_acts_after_front_blind_scans_in_a_row(policy: OnnxPolicy) -> None:
-    c = Controller(policy, ControlConfig(front_blind="stop", front_blind_scans=3))
+    c = Controller(policy, Settings(front_blind="stop", front_blind_scans=3))
     linear = [c.step(s, G360).linear for s in [blind_scan()] * 4]
     assert linear == pytest.approx([0.10, 0.10, 0.0, 0.0])
     assert c.step(blind_scan(0), G360).linear == pytest.approx(0.10)  # a clear scan: run ends
@@ -81,42 +82,42 @@ def test_it_acts_after_front_blind_scans_in_a_row(policy: OnnxPolicy) -> None:
 def test_the_stop_zone_comes_first(policy: OnnxPolicy) -> None:
     r = blind_scan()
     r[0] = 0.15  # one valid return straight ahead, inside the stop distance
-    d = Controller(policy, ControlConfig(front_blind="slow")).step(r, G360)
+    d = Controller(policy, Settings(front_blind="slow")).step(r, G360)
     assert (d.linear, d.reason) == (0.0, STOP_ZONE)
 
 
 def test_backing_away_is_never_limited(policy: OnnxPolicy) -> None:
-    cfg = ControlConfig(front_blind="stop", velocities={"forward_left": (-0.08, 0.8)})
+    cfg = Settings(front_blind="stop", velocities={"forward_left": (-0.08, 0.8)})
     d = Controller(policy, cfg).step(blind_scan(), G360)
     assert (d.linear, d.reason) == (pytest.approx(-0.08), "")
 
 
 def test_a_live_change_acts_on_the_next_scan(policy: OnnxPolicy) -> None:
-    c = Controller(policy, ControlConfig(front_blind_scans=2))
+    c = Controller(policy, Settings(front_blind_scans=2))
     c.step(blind_scan(), G360)
-    c.reconfigure(dataclasses.replace(c.config, front_blind="stop"))
+    c.reconfigure(dataclasses.replace(c.settings, front_blind="stop"))
     assert c.step(blind_scan(), G360).linear == 0.0  # the run was counted while free
 
 
 @pytest.mark.parametrize(
     ("field", "value", "message"),
     [
-        ("front_blind", "brake", "front_blind must be 'free', 'slow' or 'stop'"),
-        ("front_blind_share", 0.0, "front_blind_share must be above 0"),
-        ("front_blind_share", 1.5, r"front_blind_share must be a number in \[0, 1\]"),
-        ("front_blind_scale", -0.1, r"front_blind_scale must be a number in \[0, 1\]"),
-        ("front_blind_scale", math.nan, "front_blind_scale"),
-        ("front_blind_scans", 0, "front_blind_scans must be an integer ≥ 1"),
-        ("front_blind_scans", 2.0, "front_blind_scans must be an integer ≥ 1"),
+        ("front_blind", "brake", "front_blind must be one of free, slow, stop"),
+        ("front_blind_share", 0.0, r"front_blind_share must be in \(0, 1\]"),
+        ("front_blind_share", 1.5, r"front_blind_share must be in \(0, 1\]"),
+        ("front_blind_scale", -0.1, r"front_blind_scale must be in \[0, 1\]"),
+        ("front_blind_scale", math.nan, "front_blind_scale must be a number"),
+        ("front_blind_scans", 0, r"front_blind_scans must be in \[1, ∞\)"),
+        ("front_blind_scans", 2.0, "front_blind_scans must be an integer"),
     ],
 )
 def test_bad_settings_are_refused(
     policy: OnnxPolicy, field: str, value: object, message: str
 ) -> None:
-    bad = dataclasses.replace(ControlConfig(), **{field: value})
+    bad = dataclasses.replace(Settings(), **{field: value})
     with pytest.raises(AisraError, match=message):
         bad.validate()
     c = Controller(policy)
     with pytest.raises(AisraError, match=message):
         c.reconfigure(bad)
-    assert c.config.front_blind == "free"  # nothing changed
+    assert c.settings.front_blind == "free"  # nothing changed

@@ -11,7 +11,7 @@ from aisra.control import STOP_ZONE, Controller
 from aisra.mounting import (
     Mounting,
     MountingError,
-    nearest_ahead,
+    nearest_in,
     quaternion_matrix,
     wrap_angle,
 )
@@ -118,7 +118,7 @@ def test_reprojection_measures_from_the_base_origin():
     assert out.ranges[0] == pytest.approx(1.0, abs=1e-6)
     assert int(out.invalid) == 0
     # The stop zone's measure agrees: 1.0 m from the base, not 1.1 m from the laser.
-    assert nearest_ahead(ranges, moved, math.radians(30)) == pytest.approx(1.0, abs=1e-6)
+    assert nearest_in(ranges, moved, 0.0, math.radians(30)) == pytest.approx(1.0, abs=1e-6)
 
 
 def test_reprojection_with_a_tiny_offset_is_the_plain_resampling():

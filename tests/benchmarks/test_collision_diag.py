@@ -82,7 +82,7 @@ def test_cli_writes_the_report(forward_model: Path, tmp_path: Path, capsys) -> N
     ("extra", "message"),
     [
         (["--worlds", "gen:nowhere:easy:1"], "nowhere"),
-        (["--clearance", "far"], "clearance takes"),
+        (["--params-file", "no-such.yaml"], "no such parameter file"),
         (["--laser-profile", "no-such-profile"], "no-such-profile"),
         (["--worlds", ","], "no world"),
     ],
@@ -91,6 +91,24 @@ def test_bad_input_is_one_line_and_status_2(forward_model, capsys, extra, messag
     assert main(["--model", str(forward_model), "--minutes", "0.1", *extra]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and message in err
+
+
+def test_settings_reach_the_controller_and_the_report(forward_model: Path, tmp_path) -> None:
+    from aisra.settings import Settings
+
+    settings = Settings().with_values({"stop_distance": 0.3, "stop_half_angle": 0.7})
+    result = diagnose(forward_model, worlds=[WORLD], minutes=0.2, seed=SEED, settings=settings)
+    assert result["settings"] == {"stop_distance": 0.3, "stop_half_angle": 0.7}
+    (run,) = result["per_run"]
+    assert set(run["controller"]) >= {"scans", "unusable", "stop_zone", "clearance"}
+    assert run["controller"]["scans"] == 60  # 0.2 min at 5 Hz
+    path = tmp_path / "p.yaml"
+    path.write_text("/**:\n  ros__parameters:\n    stop_distance: 0.3\n", encoding="utf-8")
+    out = tmp_path / "diag.json"
+    argv = ["--model", str(forward_model), "--worlds", WORLD, "--minutes", "0.1", "--quiet"]
+    assert main([*argv, "--params-file", str(path), "--smoothing", "2", "--json", str(out)]) == 0
+    report = json.loads(out.read_text())
+    assert report["settings"] == {"stop_distance": 0.3, "smoothing": 2}
 
 
 def test_not_a_model_directory(tmp_path: Path, capsys) -> None:

@@ -163,6 +163,23 @@ def test_same_model_again_with_model_flag(default_run, tmp_path, capsys):
     assert "pipeline_ort_1t" in capsys.readouterr().out  # the table on stdout
 
 
+def test_controller_step_settings_from_a_params_file_and_options(tmp_path, capsys):
+    """The controller_step cases take the settings as every tool that drives a model does."""
+    sector = Path(__file__).resolve().parents[1] / "fixtures" / "sector_model"
+    params = tmp_path / "p.yaml"
+    params.write_text("/**:\n  ros__parameters:\n    stop_distance: 0.3\n", encoding="utf-8")
+    argv = ["--scans", "20", "--no-temporal", "--params-file", str(params), "--smoothing", "3"]
+    assert bench(sector, tmp_path / "o", *argv) == 0
+    result = json.loads((tmp_path / "o" / "bench.json").read_text())
+    assert result["per_scan"]["controller_settings"] == {"stop_distance": 0.3, "smoothing": 3}
+    assert {"controller_step", "controller_step_clearance"} <= set(result["per_scan"]["cases"])
+    params.write_text("/**:\n  ros__parameters:\n    smoothin: 3\n", encoding="utf-8")
+    assert bench(sector, tmp_path / "bad", "--params-file", str(params)) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert str(params) in err and "'smoothin' is not a parameter" in err
+    assert not (tmp_path / "bad" / "bench.json").exists()
+
+
 def test_bad_model_dir_is_one_line_exit_2_and_no_output(tmp_path, capsys):
     code = cli.main(["--model", str(tmp_path / "nope"), "-o", str(tmp_path / "o"), "--quiet"])
     err = capsys.readouterr().err.strip()

@@ -244,7 +244,7 @@ def test_the_real_neato_recording_with_its_own_tf_static(tmp_path, capsys, real_
     forward sector in the dataset is the laser's 180° sector of the raw scans."""
     bag = real_bag("neato_keyboard_ros2")
     df, report, stdout = extract(
-        capsys, [bag], tmp_path / "o", "--labels", "cmd_vel", "--match", "hold", "--per-topic"
+        capsys, [bag], tmp_path / "o", "--labels", "cmd_vel", "--match", "last", "--per-topic"
     )
     frames = report["bags"][0]["frames"]
     f = frames["scan_frames"][0]
@@ -294,7 +294,7 @@ def test_the_real_neato_recording_with_its_own_tf_static(tmp_path, capsys, real_
         "--labels",
         "cmd_vel",
         "--match",
-        "hold",
+        "last",
         "--laser-yaw",
         "0",
     )

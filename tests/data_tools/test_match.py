@@ -1,4 +1,4 @@
-"""``--match nearest`` and ``--match hold`` on bags with known stamps, and on the real Neato bag."""
+"""``--match nearest`` and ``--match last`` on bags with known stamps, and on the real Neato bag."""
 
 from __future__ import annotations
 
@@ -77,7 +77,7 @@ def labels_by_scan(out: Path) -> tuple[dict[int, str], dict]:
 # Commands at these offsets (ms); scans every 200 ms from 0 to 9.8 s. The last command is at 3 s:
 # after 4 s (max-age 1 s) the bag's tail must stay unlabelled.
 COMMANDS = [(100, "forward"), (900, "left"), (1500, "stop"), (2400, "forward"), (3000, "right")]
-HOLD_1S = {  # scan index → label with --match hold --max-age 1
+HOLD_1S = {  # scan index → label with --match last --max-age 1
     **{k: "forward" for k in (1, 2, 3, 4)},  # 0.2–0.8 s: forward from 0.1 s
     **{k: "left" for k in (5, 6, 7)},  # 1.0–1.4 s
     **{k: "stop" for k in (8, 9, 10, 11)},  # 1.6–2.2 s: an all-zero command held is stop
@@ -95,9 +95,9 @@ def command_bag(tmp_path, bag_format) -> Path:
     return path
 
 
-def test_hold_labels_each_scan_with_the_latest_command(tmp_path, capsys, command_bag):
-    out = tmp_path / "hold"
-    rc, stdout, err = run(capsys, command_bag, "-o", out, "--labels", "cmd_vel", "--match", "hold")
+def test_last_labels_each_scan_with_the_latest_command(tmp_path, capsys, command_bag):
+    out = tmp_path / "last"
+    rc, stdout, err = run(capsys, command_bag, "-o", out, "--labels", "cmd_vel", "--match", "last")
     assert rc == 0, err
     got, report = labels_by_scan(out)
     assert got == HOLD_1S
@@ -111,30 +111,30 @@ def test_hold_labels_each_scan_with_the_latest_command(tmp_path, capsys, command
         "unusable_scan": 0,
     }
     m = report["matching"]
-    assert m["rule"] == "hold" and m["max_age_s"] == 1.0
-    assert m["per_rule"]["hold"]["labelled"] == 20
+    assert m["rule"] == "last" and m["max_age_s"] == 1.0
+    assert m["per_rule"]["last"]["labelled"] == 20
     assert m["per_rule"]["nearest"] == {
         "labelled": len(NEAREST_100MS),
         "dropped": {"no_label_within_tolerance": 50 - len(NEAREST_100MS)},
     }
     assert (
-        "match hold (latest label before the scan, at most 1 s old): 20 scans labelled, 30 not "
+        "match last (latest label before the scan, at most 1 s old): 20 scans labelled, 30 not "
         "(no label before the scan 1, label older than --max-age 29); --match nearest would "
         "label 8"
     ) in stdout
     assert "hint:" not in stdout
 
 
-def test_nearest_is_unchanged_and_hints_at_hold(tmp_path, capsys, command_bag):
+def test_nearest_is_unchanged_and_hints_at_last(tmp_path, capsys, command_bag):
     out = tmp_path / "nearest"
     rc, stdout, err = run(capsys, command_bag, "-o", out, "--labels", "cmd_vel")
     assert rc == 0, err
     got, report = labels_by_scan(out)
     assert got == NEAREST_100MS
     assert report["scans"]["dropped"]["no_label_within_tolerance"] == 42
-    assert report["matching"]["per_rule"]["hold"]["labelled"] == 20
+    assert report["matching"]["per_rule"]["last"]["labelled"] == 20
     hints = [line for line in stdout.splitlines() if line.startswith("hint:")]
-    assert len(hints) == 1 and "--match hold" in hints[0] and "/cmd_vel" in hints[0]
+    assert len(hints) == 1 and "--match last" in hints[0] and "/cmd_vel" in hints[0]
     # Under nearest, right has one scan and 7 scans cannot give 3 classes a test scan each:
     # right and the rarest other class stay in train, and the run goes on.
     assert report["split"]["train_only_classes"] == {"left": 2, "right": 1}
@@ -147,7 +147,7 @@ def test_max_age_edge_is_inclusive(tmp_path, capsys):
     for max_age, last in (("1", 10), ("0.999999999", 9), ("1.2", 11), ("inf", 29)):
         out = tmp_path / f"o{max_age}"
         rc, _, err = run(
-            capsys, path, "-o", out, "--labels", "cmd_vel", "--match", "hold", "--max-age", max_age
+            capsys, path, "-o", out, "--labels", "cmd_vel", "--match", "last", "--max-age", max_age
         )
         assert rc == 0, err
         got, report = labels_by_scan(out)
@@ -162,7 +162,7 @@ def test_a_stale_last_command_does_not_label_minutes_of_bag(tmp_path, capsys):
     path = tmp_path / "stale.bag"
     # 5 Hz for 200 s; forward from 0 s, stop at 1 s, then nothing for 199 s.
     write_command_bag(path, None, n_scans=1000, commands=[(0, "forward"), (S, "stop")])
-    args = ["-o", None, "--labels", "cmd_vel", "--match", "hold"]
+    args = ["-o", None, "--labels", "cmd_vel", "--match", "last"]
     for max_age, stops in (("1", 6), ("60", 301)):  # stop at 1.0 s … 2.0 s, or … 61.0 s
         out = tmp_path / f"o{max_age}"
         args[1] = out
@@ -175,7 +175,7 @@ def test_a_stale_last_command_does_not_label_minutes_of_bag(tmp_path, capsys):
         assert report["scans"]["dropped"]["label_older_than_max_age"] == 1000 - 5 - stops
 
 
-def test_hold_uses_header_stamps_with_stamp_header(tmp_path, capsys):
+def test_last_uses_header_stamps_with_stamp_header(tmp_path, capsys):
     """Commands received 300 ms late: by receive time each scan gets the previous command."""
     path = tmp_path / "late_mcap"
     commands = [(k * S + 10 * MS, c) for k, c in enumerate(["forward", "left", "right"] * 4)]
@@ -186,12 +186,12 @@ def test_hold_uses_header_stamps_with_stamp_header(tmp_path, capsys):
     expect = {k: ["forward", "left", "right"][((k - 1) // 5) % 3] for k in range(1, 60)}
     out = tmp_path / "hdr"
     rc, _, err = run(
-        capsys, path, "-o", out, "--labels", "cmd_vel", "--match", "hold", "--stamp", "header"
+        capsys, path, "-o", out, "--labels", "cmd_vel", "--match", "last", "--stamp", "header"
     )
     assert rc == 0, err
     assert labels_by_scan(out)[0] == expect
     out = tmp_path / "recv"
-    rc, _, err = run(capsys, path, "-o", out, "--labels", "cmd_vel", "--match", "hold")
+    rc, _, err = run(capsys, path, "-o", out, "--labels", "cmd_vel", "--match", "last")
     assert rc == 0, err
     got = labels_by_scan(out)[0]
     assert got[6] == "forward" and got[7] == "left"  # 1.2 s: the 1.01 s command arrived at 1.31 s
@@ -202,12 +202,12 @@ def test_match_function_codes_and_order():
         {"stamp_ns": np.array([100, 200, 200, 500]), "class_index": np.array([1, 2, 3, 4])}
     )
     scans = np.array([700, 50, 100, 200, 250, 600, 601], dtype=np.int64)  # not sorted
-    hold = match(scans, labels, MatchRule("hold", max_age_s=100e-9))
+    hold = match(scans, labels, MatchRule("last", max_age_s=100e-9))
     # At equal stamps the later message in the bag wins (3, not 2).
     assert hold.tolist() == [TOO_OLD, NO_LABEL, 1, 3, 3, 4, TOO_OLD]
     near = match(scans, labels, MatchRule("nearest", tolerance_s=50e-9))
     assert near.tolist()[1:5] == [1, 1, 3, 3] and near[0] == NO_LABEL
-    assert match(scans, labels.iloc[:0], MatchRule("hold")).tolist() == [NO_LABEL] * 7
+    assert match(scans, labels.iloc[:0], MatchRule("last")).tolist() == [NO_LABEL] * 7
 
 
 def test_info_shows_the_gaps_of_the_label_topic(tmp_path, capsys):
@@ -286,8 +286,8 @@ def test_neato_keyboard_hold_keeps_the_scans_within_max_age(tmp_path, capsys, re
     assert len(scans) == 243 and len(cmds) == 391
     assert 100 < within.sum() < 243
 
-    out = tmp_path / "hold"
-    rc, stdout, err = run(capsys, bag, "-o", out, "--labels", "cmd_vel", "--match", "hold")
+    out = tmp_path / "last"
+    rc, stdout, err = run(capsys, bag, "-o", out, "--labels", "cmd_vel", "--match", "last")
     assert rc == 0, err
     report = json.loads((out / "report.json").read_text())
     s = report["scans"]
@@ -307,15 +307,15 @@ def test_neato_keyboard_hold_keeps_the_scans_within_max_age(tmp_path, capsys, re
     assert s["kept"] > 2 * nearest
     rc, stdout, err = run(capsys, bag, "-o", tmp_path / "near", "--labels", "cmd_vel")
     assert rc == 0, err
-    assert any(x.startswith("hint:") and "--match hold" in x for x in stdout.splitlines())
+    assert any(x.startswith("hint:") and "--match last" in x for x in stdout.splitlines())
     # The last command is about 18 s before the end of the bag: no max-age, every later scan.
     rc, _, err = run(
-        capsys, bag, "-o", tmp_path / "inf", "--labels", "cmd_vel", "--match", "hold",
+        capsys, bag, "-o", tmp_path / "inf", "--labels", "cmd_vel", "--match", "last",
         "--max-age", "inf",
     )  # fmt: skip
     assert rc == 0, err
     report = json.loads((tmp_path / "inf" / "report.json").read_text())
-    assert report["matching"]["per_rule"]["hold"]["labelled"] == has.sum()
+    assert report["matching"]["per_rule"]["last"]["labelled"] == has.sum()
     assert CLASS_INDEX["stop"] in set(cmd_classes.tolist())
 
 
@@ -355,7 +355,7 @@ def test_no_bare_sklearn_warning_on_stderr(tmp_path):
 @pytest.mark.parametrize(("value", "shown"), [("-1", "-1.0"), ("nan", "nan")])
 def test_bad_max_age_is_one_line(tmp_path, capsys, value, shown):
     bag = write_drive_bag(tmp_path / "d.bag")
-    rc, _, err = run(capsys, bag.path, "-o", tmp_path / "o", "--match", "hold", "--max-age", value)
+    rc, _, err = run(capsys, bag.path, "-o", tmp_path / "o", "--match", "last", "--max-age", value)
     assert rc == 2
     assert err.strip().splitlines() == [
         f"aisra-extract: error: --max-age must be a number of seconds ≥ 0 or inf, got {shown}"

@@ -344,7 +344,7 @@ def test_the_installed_launch_file_declares_the_documented_arguments(
     assert Path(declared["params_file"]).is_file()
     params = yaml.safe_load((share / "config" / "aisra.yaml").read_text())["/**"]["ros__parameters"]
     # The other defaults leave the node as the parameter file and ROS have it.
-    assert declared["model_dir"] == params["model_dir"] == ""
+    assert declared["model_dir"] == "" and "model_dir" not in params  # set on the command line
     assert declared["use_stamped"] == str(params["use_stamped"]).lower()
     assert (declared["scan_topic"], declared["cmd_vel_topic"]) == ("scan", "cmd_vel")
     assert (declared["namespace"], declared["use_sim_time"]) == ("", "false")
@@ -374,7 +374,8 @@ def test_the_installed_launch_file_starts_the_installed_executable(
     file_arg, overrides = kw["parameters"]
     assert conf(file_arg) == "params_file"  # the file first: the launch arguments win over it
     installed = yaml.safe_load((prefix / "share" / PACKAGE / "config" / "aisra.yaml").read_text())
-    known = set(installed["/**"]["ros__parameters"]) | {"use_sim_time"}  # rclpy declares that
+    # the file's, model_dir (left to the command line) and use_sim_time (rclpy declares that)
+    known = set(installed["/**"]["ros__parameters"]) | {"model_dir", "use_sim_time"}
     assert set(overrides) <= known, set(overrides) - known
     assert conf(overrides["model_dir"]) == "model_dir"
     for flag in ("use_stamped", "use_sim_time"):  # typed, so "true" reaches the node as a bool

@@ -7,7 +7,6 @@ An MLP (the node tests' trained model, last hidden layer as features) adapts the
 from __future__ import annotations
 
 import json
-import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -168,7 +167,9 @@ def test_an_mlp_model_adapts_over_dds(
         diag = diagnostics(c)
         assert diag["adaptable"] == "true" and int(diag["adapt_updates"]) >= 20
         assert f"{target}:" in diag["adapt_corrections"]
-        time.sleep(2.0 + 0.3)
+        c.wait_for_diagnostics(
+            lambda d: d["teleop_active"] == "false", TIMEOUT, "the person letting go"
+        )
         assert [predicted() for _ in range(3)][-1] == target
         saved = call(c, Trigger, "save", Trigger.Request())
         assert saved.success  # type: ignore[attr-defined]
@@ -206,7 +207,9 @@ def test_teleop_is_forwarded_and_corrections_change_the_class(
     diag = diagnostics(client)
     assert diag["adapt"] == "true" and int(diag["adapt_updates"]) >= 30
     assert f"{target}:" in diag["adapt_corrections"] and float(diag["adapt_drift"]) > 0
-    time.sleep(TELEOP_TIMEOUT + 0.3)  # the person lets go
+    client.wait_for_diagnostics(  # the person lets go
+        lambda d: d["teleop_active"] == "false", TIMEOUT, "the person letting go"
+    )
     client.set_enabled(True)
     after = hold_classes(client, 15)
     assert after[-1] == target and after[-1] != before
@@ -259,10 +262,6 @@ def test_stop_zone_twist_mux_mode_and_the_joystick(node: NodeProcess, client: Sc
         person(0.2, 0.5)
         reply = client.request(blocked, G, timeout=TIMEOUT)
         assert (reply.command.linear, reply.command.angular) == pytest.approx((0.0, 0.5))
-    assert client.set_parameters({"teleop_stop_zone": False}) == [(True, "")]
-    person(0.2, 0.5)
-    reply = client.request(blocked, G, timeout=TIMEOUT)
-    assert (reply.command.linear, reply.command.angular) == pytest.approx((0.2, 0.5))
 
     # With a twist_mux giving teleop priority the node stays silent while the person drives ...
     assert client.set_parameters({"teleop_forward": False}) == [(True, "")]
@@ -272,15 +271,14 @@ def test_stop_zone_twist_mux_mode_and_the_joystick(node: NodeProcess, client: Sc
     for _ in range(3):
         person(0.1, 0.0)
         assert no_command_for(client, HOLD)
-    time.sleep(TELEOP_TIMEOUT + 0.3)
+    client.wait_for_diagnostics(
+        lambda d: d["teleop_active"] == "false", TIMEOUT, "the person letting go"
+    )
     # ... and drives again once they stop.
     reply = client.request(HOLD, G, timeout=TIMEOUT)
     pred = client.prediction_for(reply.stamp_ns, TIMEOUT)
     assert (reply.command.linear, reply.command.angular) == (pred.linear, pred.angular)
-    assert client.set_parameters({"teleop_forward": True, "teleop_stop_zone": True}) == [
-        (True, ""),
-        (True, ""),
-    ]
+    assert client.set_parameters({"teleop_forward": True}) == [(True, "")]
 
     # /joy: only while the dead-man button (2) is held; full deflection is max_linear. The
     # person's command holds far longer than the test waits, so only the release can end it.

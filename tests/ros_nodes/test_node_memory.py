@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import shutil
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -79,7 +78,10 @@ def test_the_watchdog_and_a_stamp_jump_make_it_forget(client: ScanClient) -> Non
         if turn == fresh:
             continue
         classes_of(client, [*REST, *cue(side)])
-        time.sleep(0.9)  # scan_timeout 0.5 s: the watchdog fires and resets the state
+        # no scan for scan_timeout (0.5 s): the watchdog fires and resets the state
+        client.wait_for_diagnostics(
+            lambda d: d["message"] == "no scans (watchdog)", TIMEOUT, "the watchdog"
+        )
         assert classes_of(client, [HOLD]) == [fresh]
         classes_of(client, [*REST, *cue(side)])
         jump = client.next_stamp() + 5_000_000_000  # 5 s ahead: more than the 1 s reset gap

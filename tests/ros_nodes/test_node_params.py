@@ -3,22 +3,20 @@
 from __future__ import annotations
 
 import math
-from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
 import pytest
 import yaml
 
-from aisra.control import ControlConfig
 from aisra.errors import AisraError
+from aisra.settings import REQUIRED, Settings, setting_field
 from ros_nodes.params import (
     DEFAULTS,
     DESCRIPTIONS,
     INT64_MAX,
     TABLE,
     ParamSpec,
-    control_parameters,
     live_parameters,
     read_settings,
 )
@@ -27,7 +25,7 @@ from ros_nodes.params import (
 def test_config_yaml_lists_every_parameter_with_its_default(config_yaml: Path) -> None:
     doc = yaml.safe_load(config_yaml.read_text())
     params = doc["/**"]["ros__parameters"]
-    assert params == DEFAULTS
+    assert params == {k: v for k, v in DEFAULTS.items() if k not in REQUIRED}
     assert set(DESCRIPTIONS) == set(DEFAULTS)
 
 
@@ -38,10 +36,10 @@ def settings(**changes: Any) -> Any:
 
 def test_settings_are_read_and_checked() -> None:
     s = read_settings(settings(linear_scale=0.5, smoothing=3), {"left": [0.0, 0.5]})
-    assert s.control.linear_scale == 0.5
-    assert s.control.smoothing == 3
-    assert s.control.velocities == {"left": (0.0, 0.5)}
-    assert s.providers == ("CPUExecutionProvider",)
+    assert s.linear_scale == 0.5
+    assert s.smoothing == 3
+    assert s.velocities == {"left": (0.0, 0.5)}
+    assert s.providers == ["CPUExecutionProvider"]
 
 
 @pytest.mark.parametrize(
@@ -51,7 +49,7 @@ def test_settings_are_read_and_checked() -> None:
         ({"scan_timeout": 0.0}, {}, "scan_timeout"),
         ({"smoothing": 0}, {}, "smoothing"),
         ({"low_confidence": "drift"}, {}, "low_confidence"),
-        ({"executor": "multi"}, {}, "executor must be one of single, events, not 'multi'"),
+        ({"executor": "multi"}, {}, "executor must be one of single, events, got 'multi'"),
         ({"max_angular": float("nan")}, {}, "max_angular"),
         ({}, {"sideways": [0.1, 0.0]}, "velocities.sideways"),
         ({}, {"left": [0.1]}, "velocities.left"),
@@ -102,38 +100,39 @@ STRICTLY_POSITIVE = {
 def test_only_start_up_settings_are_read_only() -> None:
     read_only = {p.name for p in TABLE if p.read_only}
     assert read_only == set(DEFAULTS) - set(live_parameters())
-    control = {f.name for f in fields(ControlConfig) if f.name != "velocities"}
-    assert control <= set(live_parameters())  # every controller setting can change at run time
-    assert read_only.isdisjoint(control)
+    driving = {
+        name
+        for name in DEFAULTS
+        if setting_field(name).meta.group in ("safety", "behaviour", "velocity")
+    }
+    assert driving <= set(live_parameters())  # every setting of the pipeline can change live
+    assert read_only.isdisjoint(driving)
 
 
-def test_control_parameters_come_from_the_table() -> None:
-    config = ControlConfig(
+def test_node_parameters_are_typed_as_declared_and_read_back_the_same() -> None:
+    s = Settings(
         stop_distance=0.3,
         smoothing=3,
-        low_confidence="hold",
-        max_linear=1,
-        velocities={"left": (0, 1)},
+        low_confidence="last",
+        max_linear=1.0,
+        velocities={"left": (0.0, 1.0)},
     )
-    params = control_parameters(config)
-    control = {f.name for f in fields(ControlConfig) if f.name != "velocities"}
-    assert set(params) == control | {"velocities.left"}
-    for name in control:  # typed as the node declares them (a double stays a double)
+    params = s.parameters()
+    for name in DEFAULTS:  # typed as the node declares them (a double stays a double)
         assert type(params[name]) is type(DEFAULTS[name]), name
     assert params["max_linear"] == 1.0 and params["velocities.left"] == [0.0, 1.0]
-    # read back as the node reads its parameters, it is the same controller
     overrides = {"left": params.pop("velocities.left")}
-    assert read_settings(settings(**params), overrides).control == config
-
-
-def test_control_parameters_refuse_a_bad_config() -> None:
-    with pytest.raises(AisraError, match="min_confidence"):
-        control_parameters(ControlConfig(min_confidence=1.5))
+    params["model_dir"] = "/models/m"
+    assert read_settings(lambda n: params[n], overrides) == s.with_values(
+        {"model_dir": "/models/m"}
+    )
 
 
 def test_config_yaml_comments_are_the_table(config_yaml: Path) -> None:
     lines = config_yaml.read_text().splitlines()
     for spec in TABLE:
+        if spec.name in REQUIRED:
+            continue
         at = next(i for i, line in enumerate(lines) if line.strip().startswith(f"{spec.name}:"))
         marker = " (read-only)" if spec.read_only else ""
         assert lines[at - 1].strip() == f"# {spec.description}{marker}", spec.name

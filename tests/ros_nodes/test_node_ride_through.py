@@ -1,5 +1,5 @@
 """The node's ride-through over real DDS: scans stop, it drives on predicted scans for at most
-``blind_horizon``, then it stops; the first real scan ends blind driving."""
+``ride_through_horizon``, then it stops; the first real scan ends blind driving."""
 
 from __future__ import annotations
 
@@ -43,8 +43,8 @@ def node(
         params={
             "model_dir": synthetic_model,
             "forward_model_dir": str(fwd),
-            "blind_horizon": HORIZON,
-            "blind_speed_scale": SCALE,
+            "ride_through_horizon": HORIZON,
+            "ride_through_speed_scale": SCALE,
         },
         log_dir=tmp_path_factory.mktemp("ros-log"),
     ) as n:
@@ -111,7 +111,7 @@ def test_scans_stop_it_drives_on_predictions_within_the_horizon_then_stops(
     assert all(
         (c.linear, c.angular) == (0.0, 0.0) for c in after if c.received_ns > stop.received_ns
     )
-    node.wait_for_line("ride-through: no scan for 1 s of blind driving", TIMEOUT, start=lines)
+    node.wait_for_line("ride-through: no scan for 1 s on predicted scans", TIMEOUT, start=lines)
     node.wait_for_line("watchdog: no scan", TIMEOUT, start=lines)  # then the watchdog, as today
     # the prediction topic marks the predicted steps
     predicted = [v for t, v in marked if t > last and v.get("predicted") == "true"]
@@ -123,7 +123,8 @@ def test_scans_stop_it_drives_on_predictions_within_the_horizon_then_stops(
             (
                 x
                 for x in reversed(client.diagnostics)
-                if x.get("blind") == "false" and int(x.get("blind_steps", "0")) >= len(blind)
+                if x.get("riding_through") == "false"
+                and int(x.get("ride_steps", "0")) >= len(blind)
             ),
             None,
         ),
@@ -131,7 +132,7 @@ def test_scans_stop_it_drives_on_predictions_within_the_horizon_then_stops(
         "diagnostics with the blind steps",
     )
     assert int(d["dropouts"]) >= 1
-    assert 0 < float(d["blind_time_s"]) <= HORIZON + SLACK
+    assert 0 < float(d["ride_time_s"]) <= HORIZON + SLACK
 
 
 def test_the_first_real_scan_ends_blind_driving(

@@ -1,7 +1,8 @@
-"""With ``use_sim_time`` the ride-through measures the blind horizon in ROS time (``/clock``),
+"""With ``use_sim_time`` the ride-through measures ride_through_horizon in ROS time (``/clock``),
 the clock of the scans: while simulated time stands still it neither drives blind nor stops,
 however much wall time passes; as /clock advances it drives on predicted scans for at most
-``blind_horizon`` simulated seconds, then stops. Commands are TwistStamped, stamped in ROS time."""
+``ride_through_horizon`` simulated seconds, then stops. Commands are TwistStamped, stamped in
+ROS time."""
 
 from __future__ import annotations
 
@@ -43,8 +44,8 @@ def node(
         "use_sim_time": True,
         "use_stamped": True,
         "forward_model_dir": str(fwd),
-        "blind_horizon": HORIZON,
-        "blind_speed_scale": SCALE,
+        "ride_through_horizon": HORIZON,
+        "ride_through_speed_scale": SCALE,
     }
     with NodeProcess(
         params_file=config_yaml, params=params, log_dir=tmp_path_factory.mktemp("ros-log")
@@ -67,7 +68,7 @@ def clock_for(client: ScanClient, sim_ns: int, wall_seconds: float) -> None:
         client.spin(0.02)
 
 
-def test_blind_horizon_runs_on_simulated_time(node: NodeProcess, client: ScanClient) -> None:
+def test_ride_through_horizon_runs_on_simulated_time(node: NodeProcess, client: ScanClient) -> None:
     t0 = 100 * MS
     clock_for(client, t0, 0.2)
     reply = client.request(class_ranges("forward", G), G, stamp_ns=t0, timeout=TIMEOUT)
@@ -90,6 +91,6 @@ def test_blind_horizon_runs_on_simulated_time(node: NodeProcess, client: ScanCli
     first = (blind[0].stamp_ns - t0) * 1e-9  # type: ignore[operator]
     assert PERIOD - 1e-6 <= first <= PERIOD + 2 * STEP * 1e-9
     assert stops and stops[0].received_ns > blind[-1].received_ns
-    blind_time = (stops[0].stamp_ns - blind[0].stamp_ns) * 1e-9  # type: ignore[operator]
-    assert HORIZON - PERIOD - 1e-6 <= blind_time <= HORIZON + 1e-6
-    node.wait_for_line("ride-through: no scan for 1 s of blind driving", TIMEOUT, start=lines)
+    ride_time = (stops[0].stamp_ns - blind[0].stamp_ns) * 1e-9  # type: ignore[operator]
+    assert HORIZON - PERIOD - 1e-6 <= ride_time <= HORIZON + 1e-6
+    node.wait_for_line("ride-through: no scan for 1 s on predicted scans", TIMEOUT, start=lines)

@@ -147,11 +147,41 @@ def test_the_outcome_rule_reacts_to_danger_and_stalls_not_to_disagreement(
     assert first_takeover(driver("outcome"), turn, 40) == TakeoverRule().stall_scans
     # It hands back once the teacher has driven forward for resolve_scans (after min_hold).
     d = driver("outcome", FORWARD)
-    assert first_takeover(d, near, 1) == 1
-    for _ in range(4):  # scans 2–5: the 5th is min_hold and 5 forward in a row, handed back
+    assert first_takeover(d, near, 1) == 1  # the model's command of scan 1 went out
+    for _ in range(5):  # scans 2–6: the 5th is min_hold and 5 forward in a row, handed back
         assert d.decide(near, LDS01).teacher is not None
     assert d.decide(open_scan, LDS01).teacher is None and len(d.takeovers) == 1
     # The teacher's scans were corrections of the MLP's readout (its last layer's input).
     assert d.policy.rls.updates == 5 and d.policy.corrections["forward"] == 5
     with pytest.raises(ValueError, match="rule must be one of"):
         TakeoverRule(kind="sometimes")
+
+
+def test_the_teachers_command_goes_through_the_safety_monitor(sector_mlp: Path) -> None:
+    """While the teacher drives, its command is the controller's source (TEACHER): the stop zone
+    acts on it as on a person's teleop in the node; the label stays the teacher's."""
+    from aisra.settings import Settings
+
+    scan = np.full(360, 2.5, np.float32)
+    scan[sector_beams("left")] = 0.5  # the model turns left on the spot
+    scan[[*range(355, 360), *range(0, 6)]] = 0.15  # inside the stop zone (0.2 m)
+    rule = TakeoverRule(disagree_scans=1)
+
+    def driver(settings: Settings | None = None) -> GatedAdaptDriver:
+        return GatedAdaptDriver(
+            sector_mlp, Stub(FORWARD), adapt=False, rule=rule, settings=settings
+        )
+
+    d = driver()
+    first = d.decide(scan, LDS01)  # the teacher disagrees: it takes over from the next scan
+    assert first.teacher is None and first.name == "left" and d.takeovers == [0.0]
+    stops = d.controller.stats.events["stop_zone"]
+    cmd = d.decide(scan, LDS01)
+    assert cmd.teacher == FORWARD and cmd.name == "forward"  # what the teacher would do
+    assert (cmd.linear, cmd.angular) == (0.0, 0.0)  # what went out
+    assert d.controller.stats.events["stop_zone"] == stops + 1
+    # with the stop zone off (the settings reach the controller), the teacher's command goes out
+    d = driver(Settings().with_values({"stop_distance": 0.0}))
+    d.decide(scan, LDS01)
+    cmd = d.decide(scan, LDS01)
+    assert cmd.teacher == FORWARD and (cmd.linear, cmd.angular) == (0.15, 0.0)

@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from aisra.control import ControlConfig
 from aisra.labels import CLASS_NAMES
 from aisra.scan import ScanGeometry
+from aisra.settings import Settings
 from sim.cli import main
 from sim.drive import PolicyDriver, reference_drivers, run_drivers, score_table
 from sim.engine import Simulator
@@ -44,9 +44,9 @@ def test_policy_driver_names_and_commands_the_decision() -> None:
     assert (cmd.name, cmd.linear, cmd.angular) == ("unusable_scan", 0.0, 0.0)
 
 
-def test_policy_driver_uses_its_config_and_resets_with_the_simulator() -> None:
-    config = ControlConfig(linear_scale=0.5, smoothing=3)
-    voting, fresh = PolicyDriver(SECTOR_MODEL, config), PolicyDriver(SECTOR_MODEL, config)
+def test_policy_driver_uses_its_settings_and_resets_with_the_simulator() -> None:
+    settings = Settings().with_values({"linear_scale": 0.5, "smoothing": 3})
+    voting, fresh = PolicyDriver(SECTOR_MODEL, settings), PolicyDriver(SECTOR_MODEL, settings)
     for d in (voting, fresh):
         assert d.decide(scene("forward"), G360).linear == pytest.approx(0.075)
         d.decide(scene("forward"), G360)

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from data_tools.bagwrite import BagWriter
+from sim.beam_dropouts import DropoutModel, DropoutProcess, dark_grid, draw_masks
 from sim.cli import main
-from sim.dropout import DropoutModel, DropoutProcess, dark_grid, draw_masks
 from sim.engine import SimConfig, Simulator
 from sim.laser import Laser, LaserConfig
 from sim.profile import (

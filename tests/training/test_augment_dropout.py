@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import data_tools.masks as masks
-import sim.dropout
+import sim.beam_dropouts
 import training.augment_dropout as augment_module
 from aisra.errors import AisraError
 from data_tools.mask_library import MaskLibrary
@@ -36,9 +36,9 @@ MakeDataset = Callable[..., Path]
 
 
 def test_one_mask_implementation_for_the_simulator_and_training() -> None:
-    assert sim.dropout.draw_masks is masks.draw_masks
-    assert sim.dropout.DropoutModel is masks.DropoutModel
-    assert sim.dropout.DropoutProcess is masks.DropoutProcess
+    assert sim.beam_dropouts.draw_masks is masks.draw_masks
+    assert sim.beam_dropouts.DropoutModel is masks.DropoutModel
+    assert sim.beam_dropouts.DropoutProcess is masks.DropoutProcess
     assert masks.PROFILE_DIR == PROFILE_DIR
     for name in ("lds01", "clean"):
         assert load_model(name) == load_profile(name).model

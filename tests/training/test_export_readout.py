@@ -1,5 +1,5 @@
 """training.export: an MLP is exported with its last hidden layer as a second output and
-``training.readout`` naming its output layer, so that aisra.readout can adapt it."""
+``training.readout`` naming its output layer, so that aisra.adaptive_policy can adapt it."""
 
 from __future__ import annotations
 
@@ -11,11 +11,11 @@ import pytest
 torch = pytest.importorskip("torch")
 onnx = pytest.importorskip("onnx")
 
+from aisra.adaptive_policy import AdaptivePolicy  # noqa: E402
 from aisra.errors import ModelError  # noqa: E402
 from aisra.labels import CLASS_NAMES  # noqa: E402
 from aisra.onnx_tensors import read_initializers  # noqa: E402
 from aisra.policy import OnnxPolicy  # noqa: E402
-from aisra.readout import AdaptivePolicy  # noqa: E402
 from harness.sector_model import scaler_dict  # noqa: E402
 from harness.synthetic import labeled_scans  # noqa: E402
 from training.export import export_artifact, output_layer, torch_probabilities  # noqa: E402

@@ -1,4 +1,4 @@
-"""aisra.readout: the ESN and MLP splits (onnxruntime features, numpy readout), learning a
+"""aisra.adaptive_policy: the ESN and MLP splits (onnxruntime features, numpy readout), learning a
 correction, revert, and save → load (the saved model gives the adapted probabilities in
 onnxruntime); an MLP exported before adaptation loads but cannot adapt, and says why."""
 
@@ -10,11 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from aisra.adaptive_policy import AdaptivePolicy, adaptable, class_of_command, not_adaptable
 from aisra.artifact import check_artifact, sha256_file
 from aisra.errors import ModelError
 from aisra.labels import CLASS_NAMES
 from aisra.policy import OnnxPolicy
-from aisra.readout import AdaptivePolicy, adaptable, class_of_command, not_adaptable
 
 pytest.importorskip("torch")
 

@@ -1,4 +1,4 @@
-"""sim.dropouts: the laser cut in the closed loop, the watchdog against riding through."""
+"""sim.laser_outages: the laser cut in the closed loop, the watchdog against riding through."""
 
 from __future__ import annotations
 
@@ -7,8 +7,15 @@ import pytest
 
 from aisra.forward import RigidForward
 from sim.driver import Command
-from sim.dropouts import DropoutDriver, DropoutSchedule, collision_rise, compare, goal, per_dropout
 from sim.engine import COLLISION, STUCK, Event
+from sim.laser_outages import (
+    DropoutDriver,
+    DropoutSchedule,
+    collision_rise,
+    compare,
+    goal,
+    per_dropout,
+)
 
 
 class Constant:
@@ -40,7 +47,7 @@ def test_watchdog_holds_then_stops_and_ride_is_bounded() -> None:
     got = [ride.decide(scan, None).linear for _ in range(25)]  # type: ignore[arg-type]
     blind = got[5:20]
     assert blind[:5] == [0.1] * 5 and all(v == 0.0 for v in blind[5:])  # 1 s at half speed
-    assert ride.blind_steps == 5
+    assert ride.ride_steps == 5
 
 
 def test_ride_through_costs_less_stopped_time_than_the_watchdog() -> None:
@@ -51,7 +58,7 @@ def test_ride_through_costs_less_stopped_time_than_the_watchdog() -> None:
     })  # fmt: skip
     wd, ride = rows
     assert wd["dropouts"] > 5
-    assert ride["blind_steps"] > 0
+    assert ride["ride_steps"] > 0
     assert ride["time_stopped_s"] < wd["time_stopped_s"]
 
 

@@ -1,4 +1,5 @@
-"""The adaptable readout: onnxruntime runs the features, a small numpy readout gives the classes.
+"""The adaptive policy (:class:`AdaptivePolicy`): onnxruntime runs the features, a small numpy
+readout, learnt on-line by RLS, gives the classes.
 
 How a model is split (docs/node.md, "Learning from corrections"): the model file is not split.
 Its graph returns, next to the probabilities, the readout's input (the *features*), and its

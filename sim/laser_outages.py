@@ -1,4 +1,5 @@
-"""Whole-laser dropouts in the closed loop: the watchdog alone against riding through them.
+"""Laser outages (whole-laser dropouts) in the closed loop: the watchdog alone against riding
+through them. (Single beams' invalid returns are :mod:`sim.beam_dropouts`.)
 
 :class:`DropoutSchedule` draws dropouts as a Poisson process (``rate_per_min``) with durations
 uniform in ``[min_s, max_s]`` (default 0.2–3 s), seeded, in simulated time. :class:`DropoutDriver`
@@ -15,7 +16,7 @@ accounts per dropout (:func:`per_dropout`: the time stopped in it, counted alike
 and the collisions up to ``grace`` s after it); :func:`goal` checks the issue's goal on the
 dropouts up to the horizon and on the longer ones apart, against the watchdog on the same runs,
 as ranges over seeds; :func:`collision_rise` names the first swept horizon that costs extra
-collisions. ``python -m sim.dropouts`` prints all three (and writes JSON with ``--out``).
+collisions. ``python -m sim.laser_outages`` prints all three (and writes JSON with ``--out``).
 """
 
 from __future__ import annotations
@@ -33,7 +34,6 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from aisra.control import DEFAULT_STOP_DISTANCE, DEFAULT_STOP_HALF_ANGLE
 from aisra.forward import (
     CopyForward,
     ForwardModel,
@@ -42,6 +42,7 @@ from aisra.forward import (
     load_forward,
 )
 from aisra.scan import ScanGeometry, canonical_angles
+from aisra.settings import Settings
 from sim.driver import Command, ScriptedDriver
 from sim.engine import COLLISION, INTERVENTIONS, Driver, Event, SimConfig, Simulator
 from sim.world import get_world
@@ -106,11 +107,13 @@ class DropoutDriver:
         self.last_real = -math.inf
         self.last_cmd = Command("stop", 0.0, 0.0)
         self.next: npt.NDArray[np.float32] | None = None
-        self.blind_steps = 0
+        self.ride_steps = 0
         self.dropout_scans = 0
         self.stopped = [0.0] * len(intervals)
         a = canonical_angles(360)
-        self._front = np.abs(np.mod(a + math.pi, 2 * math.pi) - math.pi) <= DEFAULT_STOP_HALF_ANGLE
+        stop = Settings()  # the stop zone on predicted ranges: the node's default one
+        self.stop_distance = stop.stop_distance
+        self._front = np.abs(np.mod(a + math.pi, 2 * math.pi) - math.pi) <= stop.stop_half_angle
         self.geometry = canonical_geometry(360, range_max)
 
     def reset(self) -> None:  # an intervention: the robot is put down elsewhere
@@ -151,11 +154,11 @@ class DropoutDriver:
                 pred = self.next
                 cmd = self.inner.decide(pred, self.geometry)
                 lin, ang = cmd.linear, cmd.angular
-                if lin > 0 and float(pred[self._front].min()) < DEFAULT_STOP_DISTANCE:
+                if lin > 0 and float(pred[self._front].min()) < self.stop_distance:
                     lin = 0.0
                 lin, ang = lin * self.speed_scale, ang * self.speed_scale
                 self.next = self.model.step(pred, lin, ang) if self.model else None
-                self.blind_steps += 1
+                self.ride_steps += 1
                 self.last_cmd = replace(cmd, linear=lin, angular=ang)
                 return self.last_cmd
             return Command("stop", 0.0, 0.0)
@@ -222,7 +225,7 @@ def compare(
                     "world": world, "seed": seed, "variant": name, "collisions": s["collisions"],
                     "interventions": s["interventions"], "time_stopped_s": s["time_stopped_s"],
                     "distance_m": s["distance_m"], "dropouts": len(intervals),
-                    "dropout_s": round(out_s, 2), "blind_steps": drv.blind_steps,
+                    "dropout_s": round(out_s, 2), "ride_steps": drv.ride_steps,
                     "mode": mode, "predictor": getattr(model, "kind", None),
                     "horizon_s": horizon, "sensor_stopped_s": round(sum(drv.stopped), 2),
                     "dropouts_detail": per_dropout(
@@ -238,7 +241,7 @@ def summarise(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         s = by.setdefault(r["variant"], {"runs": 0})
         s["runs"] += 1
         keys = ("collisions", "interventions", "time_stopped_s", "sensor_stopped_s", "distance_m")
-        for k in (*keys, "blind_steps"):
+        for k in (*keys, "ride_steps"):
             s[k] = s.get(k, 0.0) + r[k]
     return [{"variant": k} | {a: round(b, 2) for a, b in v.items()} for k, v in by.items()]
 
@@ -316,14 +319,14 @@ def _ride(
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m sim.dropouts", description=__doc__)
+    p = argparse.ArgumentParser(prog="python -m sim.laser_outages", description=__doc__)
     p.add_argument("--world", action="append")
     p.add_argument("--seeds", type=int, default=3)
     p.add_argument("--seconds", type=float, default=300.0)
     p.add_argument("--rate", type=float, default=4.0, help="dropouts per minute")
     p.add_argument("--min-s", type=float, default=0.2)
     p.add_argument("--max-s", type=float, default=3.0)
-    p.add_argument("--horizon", type=float, action="append", help="blind horizon(s), s")
+    p.add_argument("--horizon", type=float, action="append", help="ride-through horizon(s), s")
     p.add_argument(
         "--forward-model-dir",
         type=Path,
