@@ -575,6 +575,9 @@ def yaml_value(value: ParamValue) -> str:
 
 
 REQUIRED = ("model_dir",)  # no default that can work: set on the command line, not in the file
+# Left out of the shipped file, so that setting one means something: the laser's mounting given
+# by the person overrides model.json's (ros_nodes.frames); unset, TF or model.json give it.
+UNSET_IN_FILE = ("laser_yaw", "laser_x", "laser_y", "laser_upside_down")
 
 
 def params_yaml() -> str:
@@ -600,6 +603,8 @@ def params_yaml() -> str:
         lines.append(f"    # {unit}{f.meta.doc}{ro}")
         if f.name in REQUIRED:
             lines.append(f"    # {f.name}: (required: -p {f.name}:=...)")
+        elif f.name in UNSET_IN_FILE:
+            lines.append(f"    # {f.name}: {yaml_value(f.default)}  (without TF: overrides model.json)")
         else:
             lines.append(f"    {f.name}: {yaml_value(f.default)}")
     lines.append("    # velocities.<class>: [linear, angular] replaces model.json's (live), e.g.")
@@ -628,6 +633,7 @@ def markdown_table() -> str:
 
 __all__ = [
     "NODE_NAME",
+    "UNSET_IN_FILE",
     "VELOCITY_PREFIX",
     "Meta",
     "ParamValue",

@@ -51,22 +51,25 @@ from aisra.errors import AisraError
 from aisra.labels import CLASS_NAMES
 from aisra.policy import OnnxPolicy
 from aisra.scan import ScanGeometry
-from aisra.settings import VELOCITY_PREFIX, Settings
+from aisra.settings import UNSET_IN_FILE, VELOCITY_PREFIX, Settings
 from ros_nodes import ride_through
 from ros_nodes.frames import (
     UNKNOWN_FRAME,
     FrameMounting,
     FrameResolver,
     model_reprojected,
+    recorded_mountings,
     tf_lookup,
 )
 from ros_nodes.interface import DIAGNOSTIC_NAME, NODE_NAME, READY_MESSAGE
 from ros_nodes.params import (
     TABLE,
     ParamSpec,
+    help_text,
     is_node_parameter,
     read_settings,
     velocity_description,
+    wants_help,
 )
 from ros_nodes.prediction import prediction_msg
 from ros_nodes.stats import LatencyWindow
@@ -102,12 +105,15 @@ class InferenceNode(Node):
         self._geometry: ScanGeometry | None = None
         # The laser's mounting: resolved when a scan's frame_id changes, not per scan.
         lookup = tf_lookup(self) if s.use_tf else None
+        recorded = recorded_mountings(self.policy.meta.training)
         self.frames = FrameResolver(
             s.base_frame,
             s.mounting(),
             lookup=lookup,
             model_reprojected=model_reprojected(self.policy.meta.training),
             log=self._log,
+            recorded=recorded,
+            explicit=self._laser_given(),
         )
         self._frame: str | None = None  # the frame_id of the last scan that was resolved
         self._frame_mounting: FrameMounting | None = None
@@ -145,14 +151,32 @@ class InferenceNode(Node):
             f"providers {','.join(self.policy.providers)}; "
             f"{self.scan_sub.topic_name} -> {self.cmd_pub.topic_name} ({cmd_kind}); "
             f"stop zone {c.stop_distance:g} m within ±{c.stop_half_angle:.4g} rad; "
-            f"in {s.base_frame}, laser mounting from "
-            f"{'TF, else ' if lookup is not None else ''}parameters ({s.mounting().describe()})"
+            f"in {s.base_frame}, laser mounting from {self._mounting_sources(lookup, recorded)}"
             f"{' (no TF: tf2_ros cannot be imported)' if s.use_tf and lookup is None else ''}; "
             f"watchdog {s.scan_timeout:g} s; executor {s.executor}; "
             f"{'enabled' if self.enabled else 'disengaged'}"
         )
 
     # -- parameters ------------------------------------------------------------------------
+
+    def _laser_given(self) -> bool:
+        """Whether a ``laser_*`` parameter was given (command line or parameter file): only then
+        is it the person's word against ``model.json``'s mounting (ros_nodes.frames)."""
+        given = getattr(self, "_parameter_overrides", None) or {}  # rclpy's, all distros
+        return any(name in given for name in UNSET_IN_FILE)
+
+    def _mounting_sources(self, lookup: object, recorded: dict[str, Any]) -> str:
+        s = self.settings
+        parts = ["TF"] if lookup is not None else []
+        if self.frames.explicit:
+            parts.append(f"the laser_* parameters ({s.mounting().describe()})")
+        if recorded:
+            frames = ", ".join(f"{f!r} {m.describe()}" for f, m in sorted(recorded.items()))
+            parts.append(f"model.json ({frames})")
+        if not self.frames.explicit and not recorded:
+            parts.append(f"the laser_* defaults ({s.mounting().describe()}): nothing recorded")
+        return ", else ".join(parts)
+
 
     def _declare_and_read(self) -> Settings:
         try:
@@ -360,6 +384,8 @@ class InferenceNode(Node):
             level, message = DiagnosticStatus.WARN, "no scans (watchdog)"
         elif self._window_unusable:
             level, message = DiagnosticStatus.WARN, "rejecting unusable scans"
+        elif self.frames.warning:
+            level, message = DiagnosticStatus.WARN, self.frames.warning
         else:
             level, message = DiagnosticStatus.OK, "driving" if self.enabled else "disengaged"
         values = {
@@ -376,6 +402,7 @@ class InferenceNode(Node):
             "frame_errors": str(self.frame_errors),
             "base_frame": self.settings.base_frame,
             "scan_frame": "" if self._frame is None else self._frame,
+            "mounting_warning": self.frames.warning,
             "mounting": (
                 ""
                 if self._frame_mounting is None
@@ -465,9 +492,13 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     Exit 2 with one fatal log line on a bad start-up.
     """
+    args = list(sys.argv if argv is None else argv)
+    if wants_help(args):
+        print(help_text(), end="")
+        return 0
     # Our own handlers (not rclpy's, which would shut the context down before we can say stop).
     rclpy.init(
-        args=list(sys.argv if argv is None else argv),
+        args=args,
         signal_handler_options=SignalHandlerOptions.NO,
     )
     signal.signal(signal.SIGINT, _interrupt)

@@ -82,6 +82,34 @@ def live_parameters() -> list[str]:
     return [p.name for p in TABLE if not p.read_only]
 
 
+def help_text(program: str = "aisra-node") -> str:
+    """``aisra-node --help``: how to start it, and every parameter (from the schema)."""
+    from aisra.settings import REQUIRED, yaml_value
+
+    lines = [
+        f"usage: {program} --ros-args -p model_dir:=DIR [--params-file FILE] [-p NAME:=VALUE ...]",
+        "",
+        "Serves an AISRA model: sensor_msgs/LaserScan on scan in, a velocity on cmd_vel out,",
+        "behind the safety monitor (docs/node.md). ROS applies the parameter sources in the",
+        "order given, the last one winning. Parameters (live ones change with ros2 param set):",
+        "",
+    ]
+    for f in schema():
+        default = "(required)" if f.name in REQUIRED else yaml_value(f.default)
+        kind = "live" if f.meta.live else "read-only"
+        unit = f" [{f.meta.unit}]" if f.meta.unit else ""
+        lines.append(f"  {f.name} = {default}  ({kind}{unit})")
+        lines.append(f"      {f.meta.doc}")
+    lines.append(f"  {VELOCITY_PREFIX}<class> = [linear, angular]  (live) replaces model.json's")
+    return "\n".join(lines) + "\n"
+
+
+def wants_help(argv: list[str]) -> bool:
+    """Whether the command line asks for help before any ``--ros-args``."""
+    head = argv[1 : argv.index("--ros-args")] if "--ros-args" in argv else argv[1:]
+    return any(a in ("-h", "--help") for a in head)
+
+
 def read_settings(
     get: Callable[[str], Any], velocities: Mapping[str, Any] | None = None
 ) -> Settings:
@@ -90,7 +118,10 @@ def read_settings(
     Raises :class:`AisraError` naming the first bad parameter.
     """
     if not get("model_dir"):
-        raise AisraError("parameter model_dir is not set (the directory of model.onnx)")
+        raise AisraError(
+            "parameter model_dir is empty: give the directory of model.onnx with "
+            "-p model_dir:=DIR, after any --params-file that sets it (the last source wins)"
+        )
     try:
         return Settings.from_values(get, velocities)
     except AisraError as e:

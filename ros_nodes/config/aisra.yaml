@@ -76,13 +76,13 @@
     # take the laser's mounting from TF when tf2_ros can be imported (else laser_*) (read-only)
     use_tf: true
     # rad; the laser's yaw in base_frame, CCW (1.5708: its 0 faces the robot's left) (read-only)
-    laser_yaw: 0.0
+    # laser_yaw: 0.0  (without TF: overrides model.json)
     # m; the laser's offset ahead of the base origin (non-zero: returns reprojected) (read-only)
-    laser_x: 0.0
+    # laser_x: 0.0  (without TF: overrides model.json)
     # m; the laser's offset to the left of the base origin (non-zero: returns reprojected) (read-only)
-    laser_y: 0.0
+    # laser_y: 0.0  (without TF: overrides model.json)
     # the laser is mounted upside down (its scan is mirrored) (read-only)
-    laser_upside_down: false
+    # laser_upside_down: false  (without TF: overrides model.json)
     # -- ride-through
     # a forward model of the laser (aisra.forward): ride through scan dropouts on predicted scans ('' = off: the watchdog alone) (read-only)
     forward_model_dir: ""

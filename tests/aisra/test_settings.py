@@ -12,6 +12,7 @@ import pytest
 
 from aisra.errors import AisraError
 from aisra.settings import (
+    UNSET_IN_FILE,
     SettingField,
     Settings,
     check_value,
@@ -133,4 +134,5 @@ def test_the_shipped_yaml_gives_the_defaults_and_leaves_model_dir_to_the_command
     values = doc["/**"]["ros__parameters"]
     assert "model_dir" not in values
     assert Settings().with_values(values) == Settings()
-    assert set(values) == {f.name for f in FIELDS} - {"model_dir"}
+    # the laser's mounting too is left to TF, model.json or the person (ros_nodes.frames)
+    assert set(values) == {f.name for f in FIELDS} - {"model_dir", *UNSET_IN_FILE}

@@ -12,7 +12,7 @@ import math
 import pytest
 
 from aisra.mounting import IDENTITY, Mounting, MountingError
-from ros_nodes.frames import FrameResolver, model_reprojected, tf_lookup
+from ros_nodes.frames import FrameResolver, model_reprojected, recorded_mountings, tf_lookup
 
 TB4 = Mounting(yaw=math.pi / 2, x=0.004)
 
@@ -43,6 +43,8 @@ def resolver(tf: dict[str, Mounting] | None, params: Mounting = IDENTITY, **kw):
         model_reprojected=kw.get("reprojected", False),
         log=lambda level, text: logs.append((level, text)),
         clock=clock,
+        recorded=kw.get("recorded"),
+        explicit=kw.get("explicit", True),
     )
     return r, logs, clock
 
@@ -104,3 +106,69 @@ def test_tf_lookup_is_none_without_tf2_ros():
     if importlib.util.find_spec("tf2_ros") is not None:
         pytest.skip("tf2_ros is installed here")
     assert tf_lookup(object()) is None
+
+
+# model.json's training.frame as the extractor writes it: the TurtleBot 4's laser from the bags'
+# TF, and a frame whose mounting the extractor only assumed (not to be trusted).
+TRAINING = {
+    "frame": {
+        "reprojected": False,
+        "mountings": [
+            {"frame_id": "rplidar_link", "mounting": TB4.to_dict(), "source": "tf_static"},
+            {"frame_id": "base_scan", "mounting": IDENTITY.to_dict(), "source": "none"},
+        ],
+    }
+}
+
+
+def test_the_mountings_model_json_recorded_from_tf_are_trusted():
+    assert recorded_mountings(TRAINING) == {"rplidar_link": TB4}
+    assert recorded_mountings({}) == {} and recorded_mountings({"frame": None}) == {}
+    twice = {"frame": {"mountings": [*TRAINING["frame"]["mountings"]] * 2}}
+    assert recorded_mountings(twice) == {"rplidar_link": TB4}
+    clash = {"frame": {"mountings": [
+        {"frame_id": "laser", "mounting": TB4.to_dict(), "source": "tf"},
+        {"frame_id": "laser", "mounting": IDENTITY.to_dict(), "source": "tf"},
+    ]}}  # fmt: skip
+    assert recorded_mountings(clash) == {}  # ambiguous: neither
+
+
+def test_without_tf_or_parameters_model_json_gives_the_mounting():
+    r, logs, _ = resolver(None, recorded=recorded_mountings(TRAINING), explicit=False)
+    fm = r.resolve("rplidar_link")
+    assert fm is not None and (fm.mounting, fm.source, fm.offset) == (TB4, "model.json", False)
+    assert logs[-1] == ("info", fm.describe("base_link"))
+    assert "from model.json" in logs[-1][1]
+    assert r.resolve("/rplidar_link") is not None  # a ROS 1 style frame_id is the same frame
+
+
+def test_a_frame_the_model_never_saw_does_not_drive():
+    r, _, _ = resolver(None, recorded=recorded_mountings(TRAINING), explicit=False)
+    assert r.resolve("laser_frame") is None
+    assert "'laser_frame' is not one the model was trained on ('rplidar_link')" in r.last_error
+    assert "Set laser_yaw" in r.last_error and "publish TF" in r.last_error
+
+
+def test_given_parameters_override_model_json():
+    recorded = recorded_mountings(TRAINING)
+    r, _, _ = resolver(None, IDENTITY, recorded=recorded, explicit=True)
+    fm = r.resolve("rplidar_link")
+    assert fm is not None and (fm.mounting, fm.source) == (IDENTITY, "parameters")
+
+
+def test_a_model_that_recorded_nothing_keeps_the_parameters_defaults():
+    r, _, _ = resolver(None, recorded={}, explicit=False)
+    fm = r.resolve("laser")
+    assert fm is not None and (fm.mounting, fm.source) == (IDENTITY, "parameters")
+
+
+def test_tf_wins_and_a_disagreement_with_model_json_is_a_warning():
+    recorded = recorded_mountings(TRAINING)
+    r, logs, _ = resolver({"rplidar_link": Mounting(yaw=-math.pi / 2)}, recorded=recorded)
+    fm = r.resolve("rplidar_link")
+    assert fm is not None and fm.source == "tf" and fm.mounting.yaw == -math.pi / 2
+    assert "differs from the mounting the model was trained on" in r.warning
+    assert ("warning", r.warning) in logs
+    close = Mounting(yaw=math.pi / 2 + math.radians(3), x=0.02)  # within 5° and 0.05 m
+    r, _, _ = resolver({"rplidar_link": close}, recorded=recorded)
+    assert r.resolve("rplidar_link") is not None and r.warning == ""

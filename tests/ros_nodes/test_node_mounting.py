@@ -48,7 +48,9 @@ def forward_scene() -> np.ndarray:
 
 def test_start_up_line_names_the_mounting(node: NodeProcess) -> None:
     line = node.wait_ready()
-    assert "in base_link, laser mounting from parameters (yaw 90.0°, x 0 m, y 0 m)" in line
+    assert (
+        "in base_link, laser mounting from the laser_* parameters (yaw 90.0°, x 0 m, y 0 m)" in line
+    )
 
 
 def test_model_input_is_in_the_base_frame(client: ScanClient, node: NodeProcess) -> None:

@@ -10,7 +10,7 @@ import pytest
 import yaml
 
 from aisra.errors import AisraError
-from aisra.settings import REQUIRED, Settings, setting_field
+from aisra.settings import REQUIRED, UNSET_IN_FILE, Settings, setting_field
 from ros_nodes.params import (
     DEFAULTS,
     DESCRIPTIONS,
@@ -25,7 +25,7 @@ from ros_nodes.params import (
 def test_config_yaml_lists_every_parameter_with_its_default(config_yaml: Path) -> None:
     doc = yaml.safe_load(config_yaml.read_text())
     params = doc["/**"]["ros__parameters"]
-    assert params == {k: v for k, v in DEFAULTS.items() if k not in REQUIRED}
+    assert params == {k: v for k, v in DEFAULTS.items() if k not in (*REQUIRED, *UNSET_IN_FILE)}
     assert set(DESCRIPTIONS) == set(DEFAULTS)
 
 
@@ -131,7 +131,7 @@ def test_node_parameters_are_typed_as_declared_and_read_back_the_same() -> None:
 def test_config_yaml_comments_are_the_table(config_yaml: Path) -> None:
     lines = config_yaml.read_text().splitlines()
     for spec in TABLE:
-        if spec.name in REQUIRED:
+        if spec.name in (*REQUIRED, *UNSET_IN_FILE):
             continue
         at = next(i for i, line in enumerate(lines) if line.strip().startswith(f"{spec.name}:"))
         marker = " (read-only)" if spec.read_only else ""

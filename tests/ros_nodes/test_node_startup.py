@@ -32,7 +32,7 @@ def corrupt_onnx(d: Path) -> None:
 
 # name: (break the copied model dir, extra parameters, what the fatal line says, names a file)
 CASES: dict[str, tuple[Callable[[Path], object], dict[str, object], str, str | None]] = {
-    "no-model-dir": (lambda d: None, {"model_dir": ""}, "model_dir is not set", None),
+    "no-model-dir": (lambda d: None, {"model_dir": ""}, "model_dir is empty", None),
     "missing-json": (lambda d: (d / MODEL_JSON).unlink(), {}, "no model.json here", MODEL_JSON),
     "missing-onnx": (lambda d: (d / MODEL_ONNX).unlink(), {}, "no model.onnx here", MODEL_ONNX),
     "sha-mismatch": (
@@ -130,3 +130,22 @@ def test_shutdown_publishes_a_zero_velocity(synthetic_model: Path, tmp_path: Pat
             "the zero velocity at shutdown",
         )
     assert (last.linear, last.angular) == (0.0, 0.0)
+
+
+def test_help_prints_usage_and_every_parameter(tmp_path: Path) -> None:
+    """``aisra-node --help`` starts no node: usage and the schema's parameters, exit 0."""
+    from aisra.settings import schema
+
+    env = ros_environment() | {"ROS_LOG_DIR": str(tmp_path)}
+    out = subprocess.run(
+        [sys.executable, "-m", "ros_nodes.aisra_node", "--help"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.startswith("usage: aisra-node --ros-args -p model_dir:=DIR")
+    assert "FATAL" not in out.stdout + out.stderr
+    listed = {line.split(" = ")[0].strip() for line in out.stdout.splitlines() if " = " in line}
+    assert {f.name for f in schema()} <= listed

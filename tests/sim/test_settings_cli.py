@@ -13,7 +13,14 @@ from typing import Any
 import pytest
 
 from aisra.errors import AisraError
-from aisra.settings import Settings, check_value, live_settings, schema, setting_field
+from aisra.settings import (
+    UNSET_IN_FILE,
+    Settings,
+    check_value,
+    live_settings,
+    schema,
+    setting_field,
+)
 from sim.settings_cli import (
     add_settings_options,
     option_name,
@@ -91,7 +98,10 @@ def test_a_bad_option_is_refused_naming_the_setting(argv: list[str], says: str) 
 def test_the_shipped_parameter_file_gives_the_node_s_settings() -> None:
     # every parameter the node has, at its default: what the node starts with from this file
     assert settings_from_file(SHIPPED) == Settings()
-    assert set(read_params_file(SHIPPED)) == {f.name for f in schema()} - {"model_dir"}
+    assert set(read_params_file(SHIPPED)) == {f.name for f in schema()} - {
+        "model_dir",
+        *UNSET_IN_FILE,
+    }
     args = parse("--params-file", str(SHIPPED), "--turn-hold", "4")
     assert settings_from_args(args).changed() == {"turn_hold": 4}  # the option on top
 
