@@ -11,14 +11,29 @@ from pathlib import Path
 from typing import Any
 
 
+def _umask() -> int:
+    umask = os.umask(0)
+    os.umask(umask)
+    return umask
+
+
+def staging_dir(final: str | os.PathLike[str]) -> Path:
+    """An empty hidden directory next to ``final`` with the permissions a new directory gets
+    (from the umask; ``tempfile.mkdtemp`` alone makes it 0700), to fill and then publish under
+    ``final`` by renaming it."""
+    final = Path(final)
+    final.parent.mkdir(parents=True, exist_ok=True)
+    name = tempfile.mkdtemp(prefix=f".{final.name}.", suffix=".part", dir=final.parent)
+    os.chmod(name, 0o777 & ~_umask())
+    return Path(name)
+
+
 def _temp_beside(final: Path) -> Path:
     """An empty hidden file next to ``final``, with the permissions a new file would get."""
     final.parent.mkdir(parents=True, exist_ok=True)
     fd, name = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".part", dir=final.parent)
     os.close(fd)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(name, 0o666 & ~umask)
+    os.chmod(name, 0o666 & ~_umask())
     return Path(name)
 
 

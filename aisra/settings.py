@@ -604,7 +604,9 @@ def params_yaml() -> str:
         if f.name in REQUIRED:
             lines.append(f"    # {f.name}: (required: -p {f.name}:=...)")
         elif f.name in UNSET_IN_FILE:
-            lines.append(f"    # {f.name}: {yaml_value(f.default)}  (without TF: overrides model.json)")
+            lines.append(
+                f"    # {f.name}: {yaml_value(f.default)}  (without TF: overrides model.json)"
+            )
         else:
             lines.append(f"    {f.name}: {yaml_value(f.default)}")
     lines.append("    # velocities.<class>: [linear, angular] replaces model.json's (live), e.g.")

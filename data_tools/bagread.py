@@ -1,33 +1,63 @@
 """Opening bags with ``rosbags`` and turning what goes wrong into one clear line.
 
 ROS 1 ``.bag`` files, ROS 2 bag folders (sqlite3 or mcap) and bare ``.mcap``/``.db3`` files of a
-ROS 2 bag are all opened through ``rosbags.highlevel.AnyReader``. ROS 2 bags without embedded
-type definitions fall back to the Jazzy typestore.
+ROS 2 bag are all opened through ``rosbags.highlevel.AnyReader``.
 
 A bag that ``AnyReader`` refuses because a crash left it without its index (ROS 1), its
 ``metadata.yaml`` (ROS 2) or its summary (mcap), or because it was cut short, is read record by
 record by :mod:`data_tools.salvage` up to the first damaged record, with a warning on stderr
 (``salvage=False`` refuses it instead). A file that is not a bag is described for what it is.
+
+Types a bag does not define (nested definitions missing from a ROS 1 connection record, a ROS 2
+bag without definitions) come from :mod:`data_tools.typestores`; a topic whose type is still
+unknown is refused in one line when it is read.
 """
 
 from __future__ import annotations
 
 import contextlib
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Generator, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeAlias
 
 from rosbags.highlevel import AnyReader
 from rosbags.interfaces import Connection
-from rosbags.typesys import Stores, get_typestore
 
 from aisra.errors import AisraError
 from data_tools import salvage as _salvage
+from data_tools import typestores
 from data_tools.salvage import Damage, SalvageReader
 
-_JAZZY = get_typestore(Stores.ROS2_JAZZY)
+
+class _Reader(AnyReader):
+    """``AnyReader`` whose typestore falls back on a distro's for types the bag does not define.
+
+    ``AnyReader`` itself registers only the bag's definitions, and refuses (with a ``KeyError``
+    that reads like damage) a ROS 1 bag whose connection records leave out a nested type.
+    """
+
+    def _open(self) -> None:
+        assert self.stack
+        for reader in self.readers:
+            self.stack.enter_context(reader)
+        connections = [c for r in self.readers for c in r.connections]
+        store = typestores.bag_typestore(connections, is2=self.is2)
+        for c in connections:  # what AnyReader checks: the definitions match the digests
+            if not c.digest or typestores.undefined(store, c.msgtype):
+                continue
+            have = store.hash_rihs01(c.msgtype) if self.is2 else store.generate_msgdef(c.msgtype)[1]
+            if have != c.digest:
+                raise AisraError(
+                    f"topic {c.topic!r}: the definition of {c.msgtype} does not match its "
+                    f"digest ({have} != {c.digest})",
+                    str(self.paths[0]),
+                )
+        self.connections = connections
+        self.typestore = store
+
+
 BagReader: TypeAlias = AnyReader | SalvageReader
 
 
@@ -143,7 +173,7 @@ def open_bag(
             yield from _closing(reader)
             return
     try:
-        any_reader = AnyReader([_reader_path(path)], default_typestore=_JAZZY)
+        any_reader = _Reader([_reader_path(path)])
         any_reader.open()
         reader = any_reader
     except AisraError:
@@ -183,12 +213,21 @@ def describe_topics(reader: BagReader) -> str:
 
 
 def connections_for(
-    reader: BagReader, path: Path | str, topic: str, msgtypes: tuple[str, ...], role: str
+    reader: BagReader,
+    path: Path | str,
+    topic: str,
+    msgtypes: tuple[str, ...],
+    role: str,
+    hint: str | None = None,
 ) -> list[Connection]:
-    """The connections of ``topic``, checked to carry one of ``msgtypes``."""
+    """The connections of ``topic``, checked to carry one of ``msgtypes``.
+
+    ``hint`` (e.g. "try --labels cmd_vel") ends the error when the topic is missing.
+    """
     conns = [c for c in reader.connections if c.topic == topic]
     if not conns:
-        raise AisraError(f"no {role} topic {topic!r}; {describe_topics(reader)}", path)
+        tail = f"; {hint}" if hint else ""
+        raise AisraError(f"no {role} topic {topic!r}; {describe_topics(reader)}{tail}", path)
     wrong = sorted({c.msgtype for c in conns if c.msgtype not in msgtypes})
     if wrong:
         raise AisraError(
@@ -201,8 +240,15 @@ def connections_for(
 
 def read_messages(
     reader: BagReader, path: Path | str, connections: list[Connection]
-) -> Iterator[tuple[Connection, int, Any]]:
-    """(connection, receive time ns, message) in bag order; corrupt data → :class:`AisraError`."""
+) -> Generator[tuple[Connection, int, Any], None, None]:
+    """(connection, receive time ns, message) in bag order; corrupt data → :class:`AisraError`.
+
+    A connection whose type (or a type nested in it) neither the bag nor the fallback typestore
+    defines is refused before anything is read.
+    """
+    problem = typestores.check_defined(reader.typestore, connections, is2=reader.is2)
+    if problem is not None:
+        raise AisraError(problem, path)
     try:
         for conn, t, raw in reader.messages(connections=connections):
             yield conn, t, reader.deserialize(raw, conn.msgtype)

@@ -107,6 +107,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     i.add_argument("bags", nargs="+", type=Path, metavar="BAG")
     i.add_argument("--scan-topic", default="/scan")
+    i.add_argument("--base-frame", default="base_link", help="the robot's frame, for the mounting")
     i.add_argument("--json", action="store_true", help="print JSON")
 
     lib = add_command(
@@ -124,7 +125,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def cmd_info(args: argparse.Namespace) -> int:
     for path in args.bags:
-        info = bag_info(path, args.scan_topic)
+        info = bag_info(path, args.scan_topic, args.base_frame)
         print(json.dumps(info, indent=2) if args.json else format_info(info))
     return 0
 

@@ -30,7 +30,7 @@ from data_tools.dataset_format import (
     table_part,
     write_dataset,
 )
-from data_tools.labelsource import LABEL_TYPES, LabelCollector, LabelOptions
+from data_tools.labelsource import LABEL_TYPES, LabelCollector, LabelOptions, label_hint
 from data_tools.match import (
     DROP_NO_LABEL,  # noqa: F401  (re-exported: the key of the nearest rule's drops)
     DROP_REASONS,
@@ -152,7 +152,12 @@ def read_bag(path: Path, name: str, options: ExtractOptions, quiet: bool) -> Bag
             reader, path, options.scan_topic, (LASER_SCAN,), "scan"
         )
         label_conns = bagread.connections_for(
-            reader, path, lo.topic_name, LABEL_TYPES[lo.kind], "label"
+            reader,
+            path,
+            lo.topic_name,
+            LABEL_TYPES[lo.kind],
+            "label",
+            label_hint(reader.connections, lo.kind),
         )
         if options.stamp == "header" and any(c.msgtype == TWIST for c in label_conns):
             raise AisraError(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -9,6 +10,7 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 import pandas as pd
+from rosbags.interfaces import Connection
 
 from aisra.errors import AisraError
 from aisra.labels import (
@@ -136,3 +138,24 @@ class LabelCollector:
             raw = {name: values[:, k] for k, name in enumerate(_TWIST_FIELDS)}
         df = pd.DataFrame({"stamp_ns": self.stamps[:n], "class_index": classes, **raw})
         return df.sort_values("stamp_ns", kind="stable", ignore_index=True)
+
+
+def label_hint(connections: Iterable[Connection], kind: LabelKind) -> str | None:
+    """The ``--labels`` options that would read a label topic this bag has, or None.
+
+    For a bag without the topic ``kind`` expects: each other kind whose default topic, or else
+    another topic, carries one of its types (``try --labels cmd_vel``).
+    """
+    by_topic = {c.topic: c.msgtype for c in connections}
+    tries = []
+    for other in LABEL_KINDS:
+        if other == kind:
+            continue
+        topics = sorted(t for t, typ in by_topic.items() if typ in LABEL_TYPES[other])
+        if not topics:
+            continue
+        if DEFAULT_TOPICS[other] in topics:
+            tries.append(f"--labels {other}")
+        else:
+            tries.append(f"--labels {other} --{other.replace('_', '-')}-topic {topics[0]}")
+    return f"try {' or '.join(tries)}" if tries else None

@@ -43,11 +43,12 @@ from rosbags.interfaces import (
     MessageDefinition,
     MessageDefinitionFormat,
 )
-from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
+from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.msg import normalize_msgtype
 from rosbags.typesys.store import Typestore
 
 from aisra.errors import AisraError
+from data_tools.typestores import bag_typestore
 
 ROS1_MAGIC = b"#ROSBAG V2.0\n"
 ROS1_OLD_MAGIC = b"#ROSRECORD V1.2\n"
@@ -382,29 +383,8 @@ class SalvageReader:
         return _cut_db(scan, path.stat().st_size, self._cut[path])
 
     def _typestore(self) -> Typestore:
-        """Types from the bag's own definitions, as ``AnyReader`` registers them.
-
-        ROS 2 types the bag does not define come from the Jazzy typestore.
-        """
-        typs: dict[str, Any] = {}
-        if self.is2:
-            typs.update(get_typestore(Stores.ROS2_JAZZY).fielddefs)
-        for c in self.connections:
-            try:
-                if c.msgdef.format == MessageDefinitionFormat.MSG and c.msgdef.data:
-                    typs.update(get_types_from_msg(c.msgdef.data, c.msgtype))
-                elif c.msgdef.format == MessageDefinitionFormat.IDL and c.msgdef.data:
-                    sep = "=" * 80 + "\n"
-                    if c.msgdef.data.startswith(f"{sep}IDL: "):
-                        for part in c.msgdef.data.split(sep)[1:]:
-                            typs.update(get_types_from_idl(part.split("\n", 1)[1]))
-                    else:
-                        typs.update(get_types_from_idl(c.msgdef.data))
-            except Exception:
-                continue
-        store = get_typestore(Stores.EMPTY)
-        store.register(typs)
-        return store
+        """Types from the bag's own definitions over ROS 1 Noetic's or ROS 2 Jazzy's."""
+        return bag_typestore(self.connections, is2=self.is2)
 
 
 # --- ROS 1 ------------------------------------------------------------------------------

@@ -91,8 +91,22 @@ def format_summary(report: dict[str, Any], out_dir: Path) -> str:
         tr = report["splits"]["train"].get(c, 0)
         te = report["splits"]["test"].get(c, 0)
         lines.append(f"  {c:<{width}} {tr:>8} {te:>8}")
-    for note in report.get("split", {}).get("notes", []):
+    split = report.get("split", {})
+    for note in split.get("notes", []):
         lines.append(f"note: {note}")
+    said = set(split.get("train_only_classes", {}))  # the split's own note named these
+    untested = [
+        f"{c} ({report['splits']['train'].get(c, 0)} train)"
+        for c in classes
+        if c not in said
+        and report["splits"]["train"].get(c, 0) > 0
+        and not report["splits"]["test"].get(c, 0)
+    ]
+    if untested:
+        lines.append(
+            f"note: no test rows for {', '.join(untested)}: the test scores do not cover "
+            f"{'it' if len(untested) == 1 else 'them'}"
+        )
     frame = report.get("frame") or {}
     if frame.get("assumed_base"):
         lines.append(

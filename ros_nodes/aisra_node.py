@@ -177,7 +177,6 @@ class InferenceNode(Node):
             parts.append(f"the laser_* defaults ({s.mounting().describe()}): nothing recorded")
         return ", else ".join(parts)
 
-
     def _declare_and_read(self) -> Settings:
         try:
             for spec in TABLE:

@@ -165,9 +165,7 @@ class FrameResolver:
     def _without_tf(self, frame_id: str) -> FrameMounting | None:
         """The mounting of ``frame_id`` from the parameters or ``model.json``, or None (with
         :attr:`last_error` saying why) when neither can be trusted."""
-        params = FrameMounting(
-            frame_id, self.parameters, self.parameters.has_offset, "parameters"
-        )
+        params = FrameMounting(frame_id, self.parameters, self.parameters.has_offset, "parameters")
         if self.explicit and frame_id == self.first:
             return params
         rec = self.recorded.get(frame_id.lstrip("/"))
@@ -201,8 +199,10 @@ class FrameResolver:
             return
         yaw = abs(math.remainder(m.yaw - rec.yaw, 2.0 * math.pi))
         offset = math.hypot(m.x - rec.x, m.y - rec.y)
-        if yaw <= YAW_TOLERANCE and offset <= OFFSET_TOLERANCE and (
-            m.upside_down == rec.upside_down
+        if (
+            yaw <= YAW_TOLERANCE
+            and offset <= OFFSET_TOLERANCE
+            and (m.upside_down == rec.upside_down)
         ):
             return
         self.warning = (

@@ -18,6 +18,11 @@ DATA_FILES: list[tuple[str, list[str]]] = [
     (f"share/{PACKAGE}", ["package.xml"]),
     (f"share/{PACKAGE}/launch", ["launch/aisra.launch.py"]),
     (f"share/{PACKAGE}/config", ["config/aisra.yaml"]),
+    # robot presets (README, "Pick your robot's preset"): params files to pass after aisra.yaml
+    (
+        f"share/{PACKAGE}/config/presets",
+        sorted(f"config/presets/{p.name}" for p in (HERE / "config" / "presets").glob("*.yaml")),
+    ),
 ]
 
 

@@ -192,6 +192,22 @@ def _time_order(
     return recordings, stamps, bags
 
 
+def split_kind(ds: Dataset) -> str | None:
+    """How ``aisra-extract`` split the dataset (``report.json``'s ``split.kind``:
+    ``"stratified"`` or ``"blocks"``); None for a report that does not say."""
+    split = ds.report.get("split")
+    kind = split.get("kind") if isinstance(split, dict) else None
+    return str(kind) if isinstance(kind, str) else None
+
+
+def validation_groups(ds: Dataset, mask: npt.NDArray[np.bool_]) -> npt.NDArray[np.int64] | None:
+    """The time block of each row under ``mask`` when the dataset was split by blocks (its
+    validation slice is then drawn as whole blocks), else None (a stratified slice of rows)."""
+    if ds.groups is None or split_kind(ds) != "blocks":
+        return None
+    return np.asarray(ds.groups[mask], dtype=np.int64)
+
+
 def require_train_test(ds: Dataset) -> None:
     """Both splits present and every class in the training split (the model's outputs)."""
     for name in SPLITS:
@@ -205,4 +221,11 @@ def require_train_test(ds: Dataset) -> None:
         raise AisraError("the training split has one class only", ds.path)
 
 
-__all__ = ["Dataset", "find_table", "load_dataset", "require_train_test"]
+__all__ = [
+    "Dataset",
+    "find_table",
+    "load_dataset",
+    "require_train_test",
+    "split_kind",
+    "validation_groups",
+]

@@ -20,6 +20,7 @@ import numpy.typing as npt
 import torch
 import torch.nn.functional as F
 from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.model_selection import GroupShuffleSplit
 from sklearn.utils.class_weight import compute_class_weight
 from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
@@ -83,6 +84,65 @@ def _validation_split(
     return np.sort(np.concatenate(train_idx)), np.sort(np.concatenate(val_idx))
 
 
+BLOCK_SPLIT_TRIES = 20
+
+
+def _block_validation_split(
+    y: npt.NDArray[np.int64], groups: npt.NDArray[np.int64], fraction: float, seed: int
+) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]:
+    """Whole blocks held out for validation: scikit-learn's ``GroupShuffleSplit`` with the block
+    as the group, ``fraction`` of the blocks (rounded up), seeded. Of up to
+    :data:`BLOCK_SPLIT_TRIES` draws the first that leaves every class a training row is taken
+    (else the one that leaves the most classes). Needs at least two blocks."""
+    n_classes = len(np.unique(y))
+    splitter = GroupShuffleSplit(
+        n_splits=BLOCK_SPLIT_TRIES, test_size=fraction, random_state=int(seed)
+    )
+    best: tuple[int, npt.NDArray[np.intp], npt.NDArray[np.intp]] | None = None
+    for fit_rows, val_rows in splitter.split(y, y, groups):
+        kept = len(np.unique(y[fit_rows]))
+        if best is None or kept > best[0]:
+            best = (kept, fit_rows, val_rows)
+        if kept == n_classes:
+            break
+    assert best is not None
+    return np.sort(best[1]), np.sort(best[2])
+
+
+def validation_split(
+    y: npt.NDArray[np.int64], fraction: float, seed: int, groups: Any = None
+) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.intp], dict[str, Any]]:
+    """The (train, validation) rows of a fit and how they were drawn (``validation_``).
+
+    Without ``groups``: a stratified slice of the rows (``kind`` ``"stratified"``). With
+    ``groups`` (the time block of each row) and at least two blocks: whole blocks
+    (``kind`` ``"blocks"``), so no validation row has a training neighbour from its own block.
+    ``fraction`` 0 gives no validation rows (``kind`` ``"none"``).
+    """
+    if fraction <= 0.0:
+        empty = np.zeros(0, dtype=np.intp)
+        return np.arange(len(y), dtype=np.intp), empty, {"kind": "none", "rows": 0}
+    if groups is not None:
+        g = np.asarray(groups)
+        if g.shape != y.shape:
+            raise ValueError(f"groups has {g.shape[0]} rows, the labels {len(y)}")
+        n_blocks = len(np.unique(g))
+        if n_blocks >= 2:
+            fit_rows, val_rows = _block_validation_split(y, g, fraction, seed)
+            info = {
+                "kind": "blocks",
+                "blocks": len(np.unique(g[val_rows])),
+                "of_blocks": n_blocks,
+                "rows": len(val_rows),
+            }
+            return fit_rows, val_rows, info
+    fit_rows, val_rows = _validation_split(y, fraction, seed)
+    info = {"kind": "stratified", "rows": len(val_rows)}
+    if groups is not None:
+        info["note"] = "one block only: stratified rows instead of whole blocks"
+    return fit_rows, val_rows, info
+
+
 class MLPClassifier(ClassifierMixin, BaseEstimator):
     """The study's MLP (beams → 184 → 184 → classes, ReLU, softmax, cross-entropy) as an estimator.
 
@@ -90,13 +150,16 @@ class MLPClassifier(ClassifierMixin, BaseEstimator):
     ``normal``), ``optimizer`` (``adam``, ``rmsprop``, ``sgd``), ``batch_size``; plus ``hidden``,
     ``learning_rate`` (``None``: Keras' default for the optimizer), ``class_weight``
     (``None``, ``"balanced"`` or ``{class: weight}``), ``patience`` (early stopping on the
-    validation loss, restoring the best epoch's weights), ``validation_fraction`` (a stratified
-    slice of the training rows held out for validation; 0.1 when ``patience`` is set and this is
-    0), ``seed``, ``n_threads`` and ``verbose`` (an epoch progress bar on stderr).
+    validation loss, restoring the best epoch's weights), ``validation_fraction`` (the share of
+    the training rows held out for validation: a stratified slice, or whole blocks when ``fit`` is
+    given ``groups``; 0.1 when ``patience`` is set and this is 0), ``seed``, ``n_threads`` and
+    ``verbose`` (an epoch progress bar on stderr).
 
     Fitted attributes: ``classes_``, ``n_features_in_``, ``model_`` (the ``training.nets.MLP``),
     ``history_`` (per-epoch ``loss``, ``accuracy`` and, with a validation slice, ``val_loss``,
-    ``val_accuracy``), ``n_iter_`` (epochs run) and ``best_epoch_``.
+    ``val_accuracy``), ``n_iter_`` (epochs run), ``best_epoch_`` and ``validation_`` (how the
+    validation rows were drawn: ``kind`` ``"stratified"``, ``"blocks"`` or ``"none"``, ``rows``,
+    and for blocks ``blocks`` of ``of_blocks``).
     """
 
     def __init__(
@@ -135,7 +198,9 @@ class MLPClassifier(ClassifierMixin, BaseEstimator):
                 continue  # scikit-learn's {class: weight} works here too (not in grid files)
             check_param(key, value)
 
-    def fit(self, X: Any, y: Any) -> MLPClassifier:
+    def fit(self, X: Any, y: Any, groups: Any = None) -> MLPClassifier:
+        """Fit on ``X, y``. ``groups`` (each row's time block, as ``aisra-extract --split
+        blocks`` writes it) makes the validation slice whole blocks (:func:`validation_split`)."""
         self._check_params()
         X, y = validate_data(self, X, y, dtype=np.float32, ensure_min_samples=2)
         check_classification_targets(y)
@@ -146,7 +211,7 @@ class MLPClassifier(ClassifierMixin, BaseEstimator):
         fraction = self.validation_fraction
         if self.patience is not None and fraction == 0.0:
             fraction = 0.1
-        fit_rows, val_rows = _validation_split(codes, fraction, self.seed)
+        fit_rows, val_rows, self.validation_ = validation_split(codes, fraction, self.seed, groups)
         generator = torch.Generator().manual_seed(int(self.seed))
         with torch_threads(self.n_threads):
             self._fit_rows(X, codes, fit_rows, val_rows, generator)
@@ -233,4 +298,5 @@ __all__ = [
     "make_optimizer",
     "torch_threads",
     "train_epoch",
+    "validation_split",
 ]

@@ -98,7 +98,11 @@ class SequenceMLP(MLPClassifier):
         prev = history_windows(ranges, starts, int(self.window))
         return history_features(ranges, prev, self.features).astype(np.float32)
 
-    def fit(self, X: Any, y: Any) -> SequenceMLP:
+    def fit(self, X: Any, y: Any, groups: Any = None) -> SequenceMLP:
+        """``groups``: each row's time block, for a validation slice of whole blocks (not with
+        ``augment``, whose added rows have no block); ``aisra-train`` passes none yet."""
+        if groups is not None and self.augment not in (None, "none"):
+            raise ValueError("SequenceMLP.fit takes groups only without augment")
         if self.window != 0:
             check_temporal("window", self.window)
         check_temporal("features", self.features)
@@ -106,7 +110,7 @@ class SequenceMLP(MLPClassifier):
         X, y = augment_rows(np.asarray(X, dtype=np.float64), np.asarray(y), self.augment,
                             self.class_names)  # fmt: skip
         self.beams_ = X.shape[1] - 2
-        super().fit(self.expand(X), y)
+        super().fit(self.expand(X), y, groups)
         return self
 
     def predict_proba(self, X: Any) -> npt.NDArray[np.float64]:

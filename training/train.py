@@ -16,7 +16,6 @@ import csv
 import io
 import os
 import shutil
-import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -29,18 +28,18 @@ from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import MinMaxScaler
 
 from aisra.artifact import MODEL_JSON, MODEL_ONNX
-from aisra.atomic import write_json, write_text
+from aisra.atomic import staging_dir, write_json, write_text
 from aisra.errors import AisraError
 from aisra.policy import OnnxPolicy
 from data_tools.dataset_format import SCALER_JSON
 from data_tools.scaler import scaler_from_dict, scaler_to_dict
 from training.augment_dropout import DropoutAugment, dropout_rows, invalid_fill
-from training.dataset import Dataset, require_train_test
+from training.dataset import Dataset, require_train_test, validation_groups
 from training.estimator import MLPClassifier
 from training.export import export_artifact, torch_probabilities
 from training.metrics import classification_metrics, majority_baseline
 from training.plots import plot_confusion, plot_learning_curves
-from training.temporal import DEFAULT_RESET_GAP, mirror_plain
+from training.temporal import DEFAULT_RESET_GAP, mirror_plain, mirrored_labels
 
 PARITY_TOLERANCE = 1e-5
 TRAINING_REPORT_JSON = "report.json"  # the model directory's report, not the dataset's
@@ -137,6 +136,7 @@ def training_params(pipe: Pipeline) -> dict[str, Any]:
         "scaler": f"the dataset's {SCALER_JSON} (MinMaxScaler fitted on the train split)",
         "epochs_run": int(mlp.n_iter_),
         "best_epoch": int(mlp.best_epoch_),
+        "validation": dict(mlp.validation_),
     }
 
 
@@ -172,16 +172,23 @@ def train_and_export(
     augment = params.pop("augment", None)
     reset_gap = float(params.pop("reset_gap", DEFAULT_RESET_GAP))
     fit_x, fit_y = xtr, ytr
+    # Split by blocks: validate (and stop early) on whole blocks; an augmented row keeps the
+    # block of the scan it was made from, so it sits on the same side.
+    groups = validation_groups(ds, ds.train)
     if augment == "mirror":  # each training scan mirrored, with its class mirrored
         fit_x, fit_y = mirror_plain(xtr, ytr, ds.classes)
+        if groups is not None:
+            groups = np.concatenate([groups, groups[mirrored_labels(ytr, ds.classes)[1]]])
     dropout_info = None
     if dropout is not None:  # masked copies of every training row, labels unchanged
         fill = invalid_fill(ds.invalid_value, ds.report, ds.x)
         fit_x, fit_y, dropout_info = dropout_rows(fit_x, fit_y, dropout, fill)
         augment = f"{augment},dropout" if augment else "dropout"
+        if groups is not None:
+            groups = np.tile(groups, dropout.copies + 1)
     pipe = final_pipeline(ds, **(params | {"verbose": progress}))
     t0 = time.perf_counter()
-    pipe.fit(fit_x, fit_y)
+    pipe.fit(fit_x, fit_y, mlp__groups=groups)
     fit_seconds = time.perf_counter() - t0
     mlp: MLPClassifier = pipe["mlp"]
     classes = [ds.classes[int(c)] for c in mlp.classes_]
@@ -257,8 +264,7 @@ def write_model_dir(
     the training report, the confusion matrix (CSV, PNG) and the learning curves (PNG, when
     there is a ``history``) join them. Returns the report.
     """
-    out.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".part", dir=out.parent))
+    staging = staging_dir(out)  # the usual permissions, not mkdtemp's 0700
     try:
         parity = export(staging)
         files = [MODEL_ONNX, MODEL_JSON, TRAINING_REPORT_JSON, CONFUSION_CSV, CONFUSION_PNG]
@@ -293,6 +299,18 @@ def write_model_dir(
     return report
 
 
+def validation_line(v: dict[str, Any] | None) -> str | None:
+    """The summary's line on the validation slice (curves, early stopping); None without one."""
+    if not v or v.get("kind") in (None, "none"):
+        return None
+    if v["kind"] == "blocks":
+        return (
+            f"validate {v['rows']} rows: {v['blocks']} of the train split's {v['of_blocks']} "
+            "time blocks, held out whole"
+        )
+    return f"validate {v['rows']} rows: a stratified slice of the train rows"
+
+
 def format_summary(report: dict[str, Any], out: Path | str) -> str:
     """The printed summary: the model beside the majority-class baseline, per-class scores."""
     t = report["training"]
@@ -306,6 +324,10 @@ def format_summary(report: dict[str, Any], out: Path | str) -> str:
         f"model    MLP hidden {layers}, {t['optimizer']}, {t['init']}, "
         f"batch {t['batch_size']}, {t['epochs_run']}/{t['epochs']} epochs "
         f"(best {t['best_epoch']}), seed {t['seed']}, {report['fit_seconds']:.1f} s",
+    ]
+    if line := validation_line(t.get("validation")):
+        lines.append(line)
+    lines += [
         "",
         f"{'':28}{'accuracy':>10}{'macro-F1':>10}{'loss':>10}",
         f"{'model, test split':28}{m['test']['accuracy']:>10.4f}{m['test']['macro_f1']:>10.4f}"

@@ -59,6 +59,8 @@ def _training_params(kind: str, est: Any) -> dict[str, Any]:
     }
     if hasattr(est, "n_iter_"):
         out |= {"epochs_run": int(est.n_iter_), "best_epoch": int(est.best_epoch_)}
+    if hasattr(est, "validation_"):  # the history MLP: a stratified slice of its rows
+        out["validation"] = dict(est.validation_)
     if hasattr(est, "temperature_"):
         out |= {"temperature": float(est.temperature_), "states_fitted": est.n_states_fitted_}
     return out

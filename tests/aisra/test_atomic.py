@@ -38,3 +38,13 @@ def test_staging_commits_all_or_nothing(tmp_path):
         stage.path(tmp_path / "b").write_text("b")
         stage.commit()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "b"]
+
+
+def test_a_staging_directory_gets_the_usual_permissions(tmp_path):
+    from aisra.atomic import staging_dir
+
+    d = staging_dir(tmp_path / "model")
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE(d.stat().st_mode) == 0o777 & ~umask  # not mkdtemp's 0700
+    assert d.parent == tmp_path and d.name.startswith(".model.") and d.name.endswith(".part")

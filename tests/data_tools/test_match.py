@@ -224,6 +224,8 @@ def test_info_shows_the_gaps_of_the_label_topic(tmp_path, capsys):
             "longest_gap_s": 0.9,
             "long_gaps": 0,
             "silent_at_end_s": 6.8,  # last command at 3.0 s, last scan at 9.8 s
+            "distinct_values": 4,
+            "looks": "unclear",  # few values but no long gap: neither held nor streamed
         }
     ]
     assert main(["info", str(path)]) == 0
@@ -346,7 +348,8 @@ def test_no_bare_sklearn_warning_on_stderr(tmp_path):
     notes = notes[:-1]
     assert notes == [
         "note: the block split has 4 folds, more than the scans of right (3): the test share of "
-        "such a class is whatever its blocks give"
+        "such a class is whatever its blocks give",
+        "note: no test rows for right (3 train): the test scores do not cover it",
     ]
     report = json.loads((out / "report.json").read_text())
     assert report["split"]["notes"] == [notes[0].removeprefix("note: ")]

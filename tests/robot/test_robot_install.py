@@ -185,6 +185,10 @@ def test_install_tree_holds_the_node_and_nothing_else(install: Path) -> None:
         f"share/{PACKAGE}/package.xml": REPO / "ros_nodes" / "package.xml",
         f"share/{PACKAGE}/launch/aisra.launch.py": REPO / "ros_nodes/launch/aisra.launch.py",
         f"share/{PACKAGE}/config/aisra.yaml": REPO / "ros_nodes/config/aisra.yaml",
+        **{
+            f"share/{PACKAGE}/config/presets/{p.name}": p
+            for p in sorted((REPO / "ros_nodes/config/presets").glob("*.yaml"))
+        },
         f"share/ament_index/resource_index/packages/{PACKAGE}": REPO
         / "ros_nodes/resource"
         / PACKAGE,

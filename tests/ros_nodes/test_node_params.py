@@ -136,3 +136,29 @@ def test_config_yaml_comments_are_the_table(config_yaml: Path) -> None:
         at = next(i for i, line in enumerate(lines) if line.strip().startswith(f"{spec.name}:"))
         marker = " (read-only)" if spec.read_only else ""
         assert lines[at - 1].strip() == f"# {spec.description}{marker}", spec.name
+
+
+PRESETS = sorted((Path(__file__).resolve().parents[2] / "ros_nodes/config/presets").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("preset", PRESETS, ids=[p.stem for p in PRESETS])
+def test_each_robot_preset_is_a_valid_parameter_file_of_live_limits(preset: Path) -> None:
+    """A preset sets the base's limits and size (live settings of the schema), nothing else."""
+    values = yaml.safe_load(preset.read_text())["/**"]["ros__parameters"]
+    s = Settings().with_values(values)
+    assert set(values) <= set(live_parameters())
+    assert {"max_linear", "max_angular", "clearance_half_width", "stop_distance"} <= set(values)
+    assert s.stop_distance > s.clearance_half_width  # the stop distance clears the footprint
+
+
+def test_the_presets_are_the_burger_waffle_tb4_create_neato_and_a_template() -> None:
+    assert [p.stem for p in PRESETS] == [
+        "create_neato",
+        "custom",
+        "turtlebot3_burger",
+        "turtlebot3_waffle_pi",
+        "turtlebot4",
+    ]
+    burger = yaml.safe_load(PRESETS[2].read_text())["/**"]["ros__parameters"]
+    # the node's defaults are the Burger's
+    assert {k: getattr(Settings(), k) for k in burger} == burger

@@ -129,6 +129,14 @@ def test_retraining_into_an_existing_model_dir_replaces_the_model(
     first = check_artifact(out)[0].onnx_sha256
     assert run([str(dataset_dir), "-o", str(out), "--seed", "1", *tiny_args], capsys)[0] == 0
     assert check_artifact(out)[0].onnx_sha256 != first
+    # the model directory and its files get the usual permissions (the umask), not 0700
+    import os
+    import stat
+
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE(out.stat().st_mode) == 0o777 & ~umask
+    assert stat.S_IMODE((out / "model.onnx").stat().st_mode) == 0o666 & ~umask
 
 
 @pytest.mark.parametrize(
