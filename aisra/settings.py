@@ -153,7 +153,7 @@ class Settings:
         1, "consecutive blind scans before front_blind acts", low=1, group=SAFETY
     )
     clearance_distance: float = setting(
-        0.0,
+        0.1,
         "travel swept along the command: forward motion stops when the footprint would meet a valid return, current or remembered (0: off)",
         unit="m",
         low=0.0,
@@ -208,7 +208,7 @@ class Settings:
         1, "majority vote over the last N predictions (1: off)", low=1, group=BEHAVIOUR
     )
     turn_hold: int = setting(
-        0,
+        5,
         "scans after a turn on the spot within which a turn on the spot the other way is turned round (0: off)",
         unit="scans",
         low=0,

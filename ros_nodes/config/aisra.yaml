@@ -32,7 +32,7 @@
     # consecutive blind scans before front_blind acts
     front_blind_scans: 1
     # m; travel swept along the command: forward motion stops when the footprint would meet a valid return, current or remembered (0: off)
-    clearance_distance: 0.0
+    clearance_distance: 0.1
     # m; the swept footprint's radius (the robot's plus a margin)
     clearance_half_width: 0.125
     # s; how long a valid return is remembered for the clearance sweep, moved by the commands sent
@@ -51,7 +51,7 @@
     # majority vote over the last N predictions (1: off)
     smoothing: 1
     # scans; scans after a turn on the spot within which a turn on the spot the other way is turned round (0: off)
-    turn_hold: 0
+    turn_hold: 5
     # -- velocity
     # factor on every class's linear velocity
     linear_scale: 1.0

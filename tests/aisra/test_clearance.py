@@ -41,11 +41,14 @@ def forward_scene(**beams: float) -> npt.NDArray[np.float32]:
     return r
 
 
-def test_off_is_todays_behaviour(policy: OnnxPolicy) -> None:
+def test_on_by_default_with_the_measured_setting(policy: OnnxPolicy) -> None:
+    """The shipped defaults are the setting measured best (docs/studies/2026-12-19-shipped-
+    defaults.md); 0 m turns the sweep off, and then only the stop zone looks ahead."""
     c = Controller(policy)
-    # off by default; the rest is the measured setting, which clearance_distance 0.1 turns on
-    assert (c.settings.clearance_distance, c.settings.clearance_half_width) == (0.0, 0.125)
+    assert (c.settings.clearance_distance, c.settings.clearance_half_width) == (0.1, 0.125)
     assert (c.settings.clearance_memory, c.settings.clearance_turn) == (0.4, 1.0)
+    assert c.step(forward_scene(b45=0.15), G360).reason == CLEARANCE
+    c = Controller(policy, Settings(clearance_distance=0.0))
     d = c.step(forward_scene(b45=0.15), G360)
     assert (d.class_name, d.reason) == ("forward", "")
     assert (d.linear, d.angular) == pytest.approx((0.15, 0.0))
@@ -100,7 +103,7 @@ def test_a_return_seen_last_scan_and_invalid_now_is_remembered(policy: OnnxPolic
 def test_reconfiguring_the_sweep_forgets_what_it_remembered(policy: OnnxPolicy) -> None:
     c = Controller(policy, REMEMBER)
     assert c.step(forward_scene(b45=0.15), G360).reason == CLEARANCE
-    c.reconfigure(Settings())  # off
+    c.reconfigure(Settings(clearance_distance=0.0))  # off
     assert c.step(forward_scene(b45=0.15), G360).reason == ""
     c.reconfigure(REMEMBER)  # on again: what was seen while it was off is not remembered
     assert c.step(forward_scene(b45=0.0), G360).reason == ""

@@ -106,7 +106,8 @@ def test_other_sensors_are_resampled(policy: OnnxPolicy, geometry: ScanGeometry)
 
 def all_forward() -> Settings:
     """Every class drives forward, so the stop zone alone decides the linear part."""
-    return Settings(velocities={n: (0.1, 0.3) for n in CLASS_NAMES})
+    # the stop zone alone: the clearance sweep (on by default) would also see 45°
+    return Settings(velocities={n: (0.1, 0.3) for n in CLASS_NAMES}, clearance_distance=0.0)
 
 
 @pytest.mark.parametrize(
@@ -226,7 +227,7 @@ def test_a_held_command_still_meets_the_stop_zone(policy: OnnxPolicy) -> None:
 
 
 def test_low_confidence_predictions_do_not_vote(policy: OnnxPolicy) -> None:
-    c = Controller(policy, Settings(smoothing=3, min_confidence=0.75))
+    c = Controller(policy, Settings(smoothing=3, min_confidence=0.75, turn_hold=0))
     seq = [scene("right"), scene("forward", "left"), scene("forward", "left"), scene("left")]
     got = [(d.class_name, d.reason) for d in (c.step(r, G360) for r in seq)]
     # right | unsure | unsure | right,left → left (tie: newest)

@@ -31,11 +31,11 @@ def scan(name: str) -> np.ndarray:
 
 
 def test_a_wider_stop_sector_is_used_at_once(policy: OnnxPolicy) -> None:
-    c = Controller(policy)
+    c = Controller(policy, Settings(clearance_distance=0.0))  # the stop zone alone
     r = scan("forward")
     r[315] = 0.15  # 45° to the right
     assert c.step(r, G360).reason == ""  # the default ±30° sector, now cached for G360
-    c.reconfigure(Settings(stop_half_angle=math.radians(50)))
+    c.reconfigure(Settings(stop_half_angle=math.radians(50), clearance_distance=0.0))
     d = c.step(r, G360)
     assert (d.reason, d.linear) == (STOP_ZONE, 0.0)
 

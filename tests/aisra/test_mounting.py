@@ -17,6 +17,7 @@ from aisra.mounting import (
 )
 from aisra.policy import OnnxPolicy
 from aisra.scan import ScanGeometry, preprocess_scan
+from aisra.settings import Settings
 from harness.synthetic import class_ranges
 
 G360 = ScanGeometry(0.0, 2 * math.pi / 360, 360, 0.12, 3.5)
@@ -151,7 +152,7 @@ def test_controller_stops_for_the_robots_ahead_not_the_lasers(policy: OnnxPolicy
     """A laser yawed +90°: a wall at the laser's −90° is ahead of the robot."""
     base = Mounting(yaw=math.pi / 2).geometry(G360)
     r = class_ranges("forward", base, np.random.default_rng(1))  # the robot's forward scene
-    c = Controller(policy)
+    c = Controller(policy, Settings(clearance_distance=0.0))  # the stop zone alone
     d = c.step(r, base)
     assert (d.class_name, d.reason) == ("forward", "") and d.linear > 0
     ahead_of_robot = r.copy()

@@ -36,8 +36,9 @@ def drive(c: Controller, names: list[str]) -> list[tuple[str, float, str]]:
 SWING = ["left", "right", "left", "right"]
 
 
-def test_off_by_default_a_swinging_model_swings(policy: OnnxPolicy) -> None:
-    c = Controller(policy)
+def test_off_a_swinging_model_swings(policy: OnnxPolicy) -> None:
+    assert Settings().turn_hold == 5  # shipped on: the measured setting
+    c = Controller(policy, Settings(turn_hold=0))
     assert c.settings.turn_hold == 0 and TURN_HOLD in REASONS
     assert [a for _, a, _ in drive(c, SWING)] == [1.0, -1.0, 1.0, -1.0]
     assert c.stats.events["turn_hold"] == 0

@@ -34,12 +34,22 @@ def test_every_collision_is_diagnosed_and_the_counts_agree(forward_model: Path) 
     from sim.suite import DriverSpec, make_driver
     from sim.world import get_world
 
+    from aisra.settings import Settings
+
+    # the sweep (on by default) off, so that the model collides and there is something to see
+    bare = {"clearance_distance": 0.0}
     result = diagnose(
-        forward_model, worlds=[WORLD], laser_profile=PROFILE, minutes=MINUTES, seed=SEED
+        forward_model,
+        worlds=[WORLD],
+        laser_profile=PROFILE,
+        minutes=MINUTES,
+        seed=SEED,
+        settings=Settings().with_values(bare),
     )
     # the same run straight through the Simulator (suite seed + 100·world + run = SEED)
     sim = Simulator(get_world(WORLD), SimConfig(laser=laser_config(PROFILE)), seed=SEED)
-    episode = sim.run(make_driver(DriverSpec("model", "model", str(forward_model)), SEED), 60.0)
+    spec = DriverSpec("model", "model", str(forward_model), settings=bare)
+    episode = sim.run(make_driver(spec, SEED), 60.0)
     assert episode.collisions >= 1
     (run,) = result["per_run"]
     assert run["collisions"] == run["diagnosed"] == episode.collisions

@@ -393,7 +393,12 @@ def test_the_installed_launch_file_starts_the_installed_executable(
 # Imported here: the test plumbing needs rclpy (in a robot venv: that distribution's).
 pytest.importorskip("rclpy")
 from harness.client import ScanClient  # noqa: E402
-from harness.process import EXECUTOR_ENV, NodeProcess, default_domain_id  # noqa: E402
+from harness.process import (  # noqa: E402
+    EXECUTOR_ENV,
+    STAGES_ALONE,
+    NodeProcess,
+    default_domain_id,
+)
 from harness.synthetic import canonical_geometry, class_ranges  # noqa: E402
 
 G360 = canonical_geometry(360)
@@ -419,7 +424,9 @@ def installed_node(
 
 @pytest.fixture(scope="module")
 def node(install: Path, tmp_path_factory: pytest.TempPathFactory) -> Iterator[NodeProcess]:
-    with installed_node(install, tmp_path_factory.mktemp("ros-log")) as n:
+    # the stages this module drives one by one (class velocities, stop zone) alone: the shipped
+    # sweep and turn hold off (test_the_installed_defaults_are_the_shipped_ones checks them)
+    with installed_node(install, tmp_path_factory.mktemp("ros-log"), **STAGES_ALONE) as n:
         yield n
 
 
@@ -477,6 +484,16 @@ def test_a_return_in_the_stop_zone_stops_forward_motion(client: ScanClient) -> N
     assert reply.prediction is not None
     assert reply.prediction.reason == "stop_zone"
     assert reply.command.linear == 0.0
+
+
+def test_the_installed_defaults_are_the_shipped_ones(install: Path) -> None:
+    """The installed parameter file is the schema's: the measured sweep and turn hold on."""
+    from aisra.settings import Settings
+
+    installed = install / PACKAGE / "share" / PACKAGE / "config" / "aisra.yaml"
+    values = yaml.safe_load(installed.read_text())["/**"]["ros__parameters"]
+    assert Settings().with_values(values) == Settings()
+    assert (values["clearance_distance"], values["turn_hold"]) == (0.1, 5)
 
 
 def test_a_live_parameter_acts_on_the_next_scan(client: ScanClient) -> None:

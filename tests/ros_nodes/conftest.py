@@ -45,11 +45,11 @@ def synthetic_policy(synthetic_model: Path) -> OnnxPolicy:
 def sector_node(config_yaml: Path, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Any]:
     """The node with its shipped parameters on the committed sector model
     (``tests/fixtures/sector_model``) and a 60 s watchdog, for a module whose ``node`` it is."""
-    from harness.process import NodeProcess
+    from harness.process import STAGES_ALONE, NodeProcess
 
     with NodeProcess(
         params_file=config_yaml,
-        params={"model_dir": SECTOR_MODEL, "scan_timeout": 60.0},
+        params={"model_dir": SECTOR_MODEL, "scan_timeout": 60.0, **STAGES_ALONE},
         log_dir=tmp_path_factory.mktemp("ros-log"),
     ) as n:
         yield n

@@ -21,7 +21,7 @@ pytest.importorskip("rclpy")
 pytestmark = pytest.mark.ros
 
 from harness.client import ScanClient  # noqa: E402
-from harness.process import NodeProcess, default_domain_id  # noqa: E402
+from harness.process import STAGES_ALONE, NodeProcess, default_domain_id  # noqa: E402
 
 G360 = canonical_geometry(360)  # the laser's own geometry: beam i at i° of the laser
 YAW = 1.5708
@@ -35,7 +35,7 @@ OFFSET_DOMAIN = 1 + (default_domain_id() + 37) % 100
 def node(config_yaml: Path, tmp_path_factory: pytest.TempPathFactory) -> Iterator[NodeProcess]:
     with NodeProcess(
         params_file=config_yaml,
-        params={"model_dir": FIXTURE, "laser_yaw": YAW, "use_tf": False},
+        params={"model_dir": FIXTURE, "laser_yaw": YAW, "use_tf": False, **STAGES_ALONE},
         log_dir=tmp_path_factory.mktemp("ros-log"),
     ) as n:
         yield n
@@ -106,7 +106,7 @@ def offset_node(config_yaml: Path, tmp_path_factory: pytest.TempPathFactory):
     return NodeProcess(
         domain_id=OFFSET_DOMAIN,
         params_file=config_yaml,
-        params={"model_dir": FIXTURE, "laser_x": -0.1, "use_tf": False},
+        params={"model_dir": FIXTURE, "laser_x": -0.1, "use_tf": False, **STAGES_ALONE},
         log_dir=tmp_path_factory.mktemp("ros-log"),
     )
 

@@ -21,7 +21,7 @@ pytest.importorskip("rclpy")
 pytestmark = pytest.mark.ros
 
 from harness.client import Reply, ScanClient  # noqa: E402
-from harness.process import NodeProcess  # noqa: E402
+from harness.process import STAGES_ALONE, NodeProcess  # noqa: E402
 from harness.synthetic import canonical_geometry, class_ranges  # noqa: E402
 
 G360 = canonical_geometry(360)  # beam i points at i degrees, 0 straight ahead
@@ -36,7 +36,7 @@ def node(
 ) -> Iterator[NodeProcess]:
     with NodeProcess(
         params_file=config_yaml,
-        params={"model_dir": synthetic_model, "scan_timeout": SCAN_TIMEOUT},
+        params={"model_dir": synthetic_model, "scan_timeout": SCAN_TIMEOUT, **STAGES_ALONE},
         log_dir=tmp_path_factory.mktemp("ros-log"),
     ) as n:
         yield n

@@ -18,7 +18,7 @@ pytest.importorskip("rclpy")
 pytestmark = pytest.mark.ros
 
 from harness.client import CmdVel, ScanClient  # noqa: E402
-from harness.process import NodeProcess  # noqa: E402
+from harness.process import STAGES_ALONE, NodeProcess  # noqa: E402
 from harness.synthetic import canonical_geometry, class_bearing, class_ranges  # noqa: E402
 
 G360 = canonical_geometry(360)
@@ -34,7 +34,7 @@ def node(
 ) -> Iterator[NodeProcess]:
     with NodeProcess(
         params_file=config_yaml,
-        params={"model_dir": synthetic_model},
+        params={"model_dir": synthetic_model, **STAGES_ALONE},
         log_dir=tmp_path_factory.mktemp("ros-log"),
     ) as n:
         yield n

@@ -114,7 +114,7 @@ def test_a_small_parameter_file(tmp_path: Path) -> None:
         "    model_dir: /robot/model      # read-only: kept, the simulator drives its own model\n"
         "    providers: [CPUExecutionProvider]\n"
         "    use_sim_time: true\n"
-        "    clearance_distance: 0.1\n"
+        "    clearance_distance: 0.15\n"
         "    clearance_turn: 0           # an integer for a float, as ROS YAML allows\n"
         "    low_confidence: last\n"
         "    adapt_max_drift: .inf\n"
@@ -124,7 +124,7 @@ def test_a_small_parameter_file(tmp_path: Path) -> None:
     )
     want = Settings().with_values(
         {
-            "clearance_distance": 0.1,
+            "clearance_distance": 0.15,
             "clearance_turn": 0.0,
             "low_confidence": "last",
             "adapt_max_drift": math.inf,
@@ -192,13 +192,13 @@ def test_the_unknown_key_is_named_on_the_command_line(tmp_path: Path, capsys) ->
 def test_several_files_are_named_variants_with_the_options_on_top(tmp_path: Path) -> None:
     a, b = tmp_path / "a" / "sweep.yaml", tmp_path / "hold.yaml"
     a.parent.mkdir()
-    a.write_text("/**:\n  ros__parameters:\n    clearance_distance: 0.1\n", encoding="utf-8")
-    b.write_text("/**:\n  ros__parameters:\n    turn_hold: 5\n", encoding="utf-8")
+    a.write_text("/**:\n  ros__parameters:\n    clearance_distance: 0.15\n", encoding="utf-8")
+    b.write_text("/**:\n  ros__parameters:\n    turn_hold: 3\n", encoding="utf-8")
     args = parse("--params-file", str(a), "--params-file", str(b), "--smoothing", "2", several=True)
     got = [(name, path, s.changed()) for name, path, s in settings_variants(args)]
     assert got == [
-        ("sweep", a, {"clearance_distance": 0.1, "smoothing": 2}),
-        ("hold", b, {"turn_hold": 5, "smoothing": 2}),
+        ("sweep", a, {"clearance_distance": 0.15, "smoothing": 2}),
+        ("hold", b, {"turn_hold": 3, "smoothing": 2}),
     ]
     assert [(n, s.changed()) for n, _, s in settings_variants(parse(several=True))] == [("", {})]
     with pytest.raises(AisraError, match="one --params-file"):

@@ -180,8 +180,9 @@ def test_the_teachers_command_goes_through_the_safety_monitor(sector_mlp: Path) 
     assert cmd.teacher == FORWARD and cmd.name == "forward"  # what the teacher would do
     assert (cmd.linear, cmd.angular) == (0.0, 0.0)  # what went out
     assert d.controller.stats.events["stop_zone"] == stops + 1
-    # with the stop zone off (the settings reach the controller), the teacher's command goes out
-    d = driver(Settings().with_values({"stop_distance": 0.0}))
+    # with the stop zone and the sweep off (the settings reach the controller), the teacher's
+    # command goes out
+    d = driver(Settings().with_values({"stop_distance": 0.0, "clearance_distance": 0.0}))
     d.decide(scan, LDS01)
     cmd = d.decide(scan, LDS01)
     assert cmd.teacher == FORWARD and (cmd.linear, cmd.angular) == (0.15, 0.0)

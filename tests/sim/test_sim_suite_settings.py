@@ -16,7 +16,7 @@ from sim.cli import main
 from sim.suite import DriverSpec, driver_specs, make_driver
 
 SECTOR_MODEL = Path(__file__).resolve().parents[1] / "fixtures" / "sector_model"
-SWEEP = {"clearance_distance": 0.1, "clearance_memory": 0.6}
+SWEEP = {"clearance_distance": 0.15, "clearance_memory": 0.6}
 STOP = {"front_blind": "stop", "turn_hold": 3}
 
 
@@ -38,7 +38,7 @@ def test_one_model_driver_per_settings_variant() -> None:
         ("baseline", {}, None),
     ]
     c = make_driver(specs[1], 0).controller.settings
-    assert (c.front_blind, c.turn_hold, c.clearance_distance) == ("stop", 3, 0.0)
+    assert (c.front_blind, c.turn_hold, c.clearance_distance) == ("stop", 3, 0.1)  # a default
     assert make_driver(specs[0], 0).controller.settings == Settings().with_values(SWEEP)
     # a task's spec crosses to joblib's and Dask's workers as a pickle
     assert pickle.loads(pickle.dumps(specs[0])) == specs[0]
@@ -68,7 +68,7 @@ def test_suite_scores_each_params_file_side_by_side(tmp_path: Path, capsys) -> N
     assert {r["driver"] for r in report["runs"]} == set(drivers)
     assert set(report["overall"]) == set(drivers)
     md = (tmp_path / "out" / "suite.md").read_text()
-    assert f"- model[sweep] ({sweep}): clearance_distance 0.1, clearance_memory 0.6" in md
+    assert f"- model[sweep] ({sweep}): clearance_distance 0.15, clearance_memory 0.6" in md
     assert "settings: model[stop]" in capsys.readouterr().out
 
 
