@@ -23,9 +23,9 @@ each heading, so any beam that still returns from an obstacle blocks the way.
   in place at ``clearance_turn`` rad/s away from the points that block (0: it stands, as the
   stop zone leaves it). Turning in place never moves the disc onto anything.
 
-``clearance_distance`` 0 (the default) turns the check off; the other defaults (0.125 m, 0.4 s,
-1 rad/s) are the setting measured with ``clearance_distance`` 0.1 in docs/sim.md ("Policies under
-the real-profile laser"), where it removed the collisions under the fitted LDS-01 profile. The
+The defaults (0.1 m, 0.125 m, 0.4 s, 1 rad/s) are the setting measured best
+(docs/studies/2026-12-19-shipped-defaults.md; first in docs/sim.md, "Policies under the
+real-profile laser"); ``clearance_distance`` 0 turns the check off. The
 scan period comes from the scan stamps when the caller gives them, else
 :data:`DEFAULT_SCAN_PERIOD` (the LDS-01's 5 Hz); a stamp jump longer than the memory, a repeated
 stamp, or a scan without a stamp from a caller that gives them (a predicted scan while riding
