@@ -176,17 +176,10 @@ def read_params_file(path: Path | str) -> dict[str, Any]:
     from its ``/**`` and ``aisra_inference`` sections in file order: every setting of the
     schema, read-only ones included (the simulator's :class:`Settings` is the node's; the
     controller reads the driving ones). Unknown names are refused. Errors name the file."""
-    import yaml
+    from sim.yaml_file import read_yaml
 
     p = Path(path)
-    try:
-        raw = yaml.safe_load(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise AisraError("no such parameter file", p) from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise AisraError(f"cannot read the parameter file: {e}", p) from None
-    except yaml.YAMLError as e:
-        raise AisraError(f"not valid YAML: {str(e).splitlines()[0]}", p) from None
+    raw = read_yaml(p, "parameter file")
     want = f"a mapping with a {WILDCARD} or {NODE_NAME} section holding {PARAMS}"
     if not isinstance(raw, dict):
         raise AisraError(f"a parameter file holds {want}", p)

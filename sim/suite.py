@@ -115,17 +115,10 @@ def _count(raw: Any, what: str, source: Path, minimum: int) -> int:
 
 def load_suite(path: Path | str) -> Suite:
     """A suite from its YAML file; every world is built once here so that errors show early."""
-    import yaml
+    from sim.yaml_file import read_yaml
 
     p = Path(path)
-    try:
-        raw = yaml.safe_load(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise AisraError("no such suite file", p) from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise AisraError(f"cannot read the suite file: {e}", p) from None
-    except yaml.YAMLError as e:
-        raise AisraError(f"not valid YAML: {str(e).splitlines()[0]}", p) from None
+    raw = read_yaml(p, "suite file")
     if not isinstance(raw, dict):
         raise AisraError("a suite file holds a mapping with a 'worlds' list", p)
     unknown = set(raw) - {"name", "runs", "minutes", "seed", "worlds"}

@@ -29,12 +29,11 @@ def test_split_name() -> None:
 
 
 def test_every_collision_is_diagnosed_and_the_counts_agree(forward_model: Path) -> None:
+    from aisra.settings import Settings
     from sim.engine import SimConfig, Simulator
     from sim.profile_cli import laser_config
     from sim.suite import DriverSpec, make_driver
     from sim.world import get_world
-
-    from aisra.settings import Settings
 
     # the sweep (on by default) off, so that the model collides and there is something to see
     bare = {"clearance_distance": 0.0}
