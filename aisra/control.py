@@ -336,31 +336,29 @@ class Controller:
     ) -> tuple[float, float]:
         """The nearest valid raw return in the stop sector (m; inf: none) and the share of the
         sector's beams whose returns are invalid, from one pass over the sector."""
-        beams = self._sector(geometry, 0.0, self.settings.stop_half_angle)
+        return self._nearest(ranges, geometry, 0.0, self.settings.stop_half_angle)
+
+    def _rear(self, ranges: npt.NDArray[np.float32], geometry: ScanGeometry) -> float:
+        """The nearest valid raw return within ``rear_half_angle`` of straight behind."""
+        return self._nearest(ranges, geometry, math.pi, self.settings.rear_half_angle)[0]
+
+    def _nearest(
+        self, ranges: npt.NDArray[np.float32], geometry: ScanGeometry, centre: float, half: float
+    ) -> tuple[float, float]:
+        """The nearest valid raw return within ``half`` of bearing ``centre`` (m; inf: none;
+        from the base origin when the geometry carries a mounting offset) and the share of the
+        sector's beams whose returns are invalid."""
+        beams = self._sector(geometry, centre, half)
         if not len(beams):
-            share = 0.0
-            ok = sector = None
+            share, nearest = 0.0, math.inf
         else:
             sector = ranges[beams]
             ok = valid_returns(sector, geometry)
             share = 1.0 - np.count_nonzero(ok) / len(beams)
+            nearest = float(np.where(ok, sector, np.inf).min())
         if geometry.has_origin:  # a mounting offset: bearings and distances from the base
-            return nearest_in(ranges, geometry, 0.0, self.settings.stop_half_angle), share
-        if ok is None or sector is None:
-            return math.inf, share
-        return float(np.where(ok, sector, np.inf).min()), share
-
-    def _rear(self, ranges: npt.NDArray[np.float32], geometry: ScanGeometry) -> float:
-        """The nearest valid raw return within ``rear_half_angle`` of straight behind."""
-        half = self.settings.rear_half_angle
-        if geometry.has_origin:
-            return nearest_in(ranges, geometry, math.pi, half)
-        beams = self._sector(geometry, math.pi, half)
-        if not len(beams):
-            return math.inf
-        sector = ranges[beams]
-        ok = valid_returns(sector, geometry)
-        return float(np.where(ok, sector, np.inf).min()) if ok.any() else math.inf
+            nearest = nearest_in(ranges, geometry, centre, half)
+        return nearest, share
 
     def _sector(self, geometry: ScanGeometry, centre: float, half: float) -> npt.NDArray[np.intp]:
         """The sensor beams within ``half`` of bearing ``centre`` (cached per geometry)."""

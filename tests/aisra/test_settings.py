@@ -22,28 +22,10 @@ from aisra.settings import (
     schema,
     yaml_value,
 )
+from harness.settings_values import non_default
 
 REPO = Path(__file__).resolve().parents[2]
 FIELDS = schema()
-
-
-def other_value(f: SettingField) -> Any:
-    """A valid value of ``f`` that is not its default."""
-    m = f.meta
-    if f.type is bool:
-        return not f.default
-    if f.type is list:
-        return ["TensorrtExecutionProvider", "CPUExecutionProvider"]
-    if m.choices:
-        return next(c for c in m.choices if c != f.default)
-    if f.type is str:
-        return {"adapt_classes": "forward,left"}.get(f.name, "other")
-    if f.type is int:
-        return int(f.default) + 1
-    low = m.low if m.low is not None else -1.0
-    high = m.high if m.high is not None else float(f.default) + 2.0
-    value = (low + high) / 2.0 if m.high is not None else float(f.default) + 0.5
-    return value if value != f.default else value + 0.01
 
 
 def test_the_schema_holds_every_setting_once_with_a_doc() -> None:
@@ -59,7 +41,7 @@ def test_every_setting_round_trips_through_node_parameters_and_yaml(f: SettingFi
     """A non-default value: Settings → node parameters → YAML text → Settings again."""
     import yaml
 
-    value = other_value(f)
+    value = non_default(f)
     s = Settings().with_values({f.name: value})
     params = s.parameters()
     assert params[f.name] == value

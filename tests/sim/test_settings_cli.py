@@ -16,11 +16,11 @@ from aisra.errors import AisraError
 from aisra.settings import (
     UNSET_IN_FILE,
     Settings,
-    check_value,
     live_settings,
     schema,
     setting_field,
 )
+from harness.settings_values import non_default
 from sim.settings_cli import (
     add_settings_options,
     option_name,
@@ -41,26 +41,9 @@ def parse(*argv: str, several: bool = False) -> argparse.Namespace:
 
 
 def other_value(name: str) -> tuple[str, Any]:
-    """A valid value of setting ``name`` that is not its default: the command line's text and
-    the value it gives."""
-    f = setting_field(name)
-    if f.type is bool:
-        return str(not f.default).lower(), not f.default
-    if f.meta.choices:
-        choice = next(c for c in f.meta.choices if c != f.default)
-        return choice, choice
-    if f.type is str:
-        text = "forward" if name == "adapt_classes" else "/tmp/elsewhere"  # a class; a path
-        return text, text
-    if f.type is int:
-        return str(f.default + 1), f.default + 1
-    for value in (f.default + 0.1, f.default - 0.1, f.default / 2):
-        try:
-            check_value(name, value)
-        except AisraError:
-            continue
-        return repr(value), value
-    raise AssertionError(f"no other value for {name}")
+    """A valid non-default value of setting ``name``: the command line's text and the value."""
+    value = non_default(setting_field(name))
+    return (str(value).lower() if isinstance(value, bool) else str(value)), value
 
 
 @pytest.mark.parametrize("name", live_settings())
@@ -229,7 +212,7 @@ def test_every_setting_round_trips_from_node_parameter_to_yaml_to_the_simulator(
     the simulator's ``--params-file``: the same setting."""
     from aisra.settings import yaml_value
 
-    value = next(v for v in candidates(f) if v != f.default)
+    value = non_default(f)
     node = Settings().with_values({f.name: value})
     param = node.parameters()[f.name]
     path = tmp_path / "one.yaml"
@@ -237,22 +220,3 @@ def test_every_setting_round_trips_from_node_parameter_to_yaml_to_the_simulator(
     sim = settings_from_args(parse("--params-file", str(path)))
     assert sim == node
     assert getattr(sim, f.name) == value
-
-
-def candidates(f: Any) -> list[Any]:
-    """Valid values of setting ``f`` (at least one differs from its default)."""
-    m = f.meta
-    if f.type is bool:
-        return [True, False]
-    if f.type is list:
-        return [["CUDAExecutionProvider", "CPUExecutionProvider"]]
-    if m.choices:
-        return list(m.choices)
-    if f.type is str:
-        return ["forward,left"] if f.name == "adapt_classes" else ["other"]
-    if f.type is int:
-        return [int(f.default) + 1]
-    if m.high is not None:
-        low = m.low if m.low is not None else -m.high
-        return [low + (m.high - low) / 4.0, low + (m.high - low) / 3.0]
-    return [float(f.default) + 0.5]
