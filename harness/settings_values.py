@@ -20,9 +20,10 @@ def non_default(f: SettingField) -> Any:
         return next(c for c in m.choices if c != f.default)
     if f.type is str:
         return "forward,left" if f.name == "adapt_classes" else "other"
+    assert isinstance(f.default, int | float), f.name
     if f.type is int:
         return int(f.default) + 1
-    default = float(f.default)  # type: ignore[arg-type]
+    default = float(f.default)
     for value in (default + 0.1, default - 0.1, default / 2, default * 2 + 0.5):
         try:
             check_value(f.name, value)
