@@ -79,7 +79,7 @@ robot-test:
 	  AISRA_NODE_EXECUTOR=$${3:-single} $(PYTHON) scripts/robot_env.py test --distro $$1 --python $$2 -q; \
 	done
 
-robot-wheels:  # every robot-side pip dependency has aarch64 wheels (see docs/node.md)
+robot-wheels:  # every robot-side pip dependency has aarch64 wheels (see docs/reference/node.md)
 	$(PYTHON) scripts/robot_env.py wheels
 
 # The robot core on an emulated arm64 Debian (debootstrap + qemu-user-static, aarch64 wheels):

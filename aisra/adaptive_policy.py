@@ -1,8 +1,8 @@
 """The adaptive policy (:class:`AdaptivePolicy`): onnxruntime runs the features, a small numpy
 readout, learnt on-line by RLS, gives the classes.
 
-How a model is split (docs/node.md, "Learning from corrections"): the model file is not split.
-Its graph returns, next to the probabilities, the readout's input (the *features*), and its
+How a model is split (docs/reference/node.md, "Learning from corrections"): the model file is not
+split. Its graph returns, next to the probabilities, the readout's input (the *features*), and its
 readout is two float32 initializers (a weight and a bias) that ``model.json``'s
 ``training.readout`` names, read from ``model.onnx`` by :mod:`aisra.onnx_tensors`:
 

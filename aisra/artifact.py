@@ -19,7 +19,7 @@ from typing import Any
 from aisra.atomic import Staging, write_json
 from aisra.errors import ModelError, ScanError
 from aisra.labels import CLASS_NAMES
-from aisra.scan import InvalidValue, check_invalid_value
+from aisra.scan import InvalidValue, ScanGeometry, check_invalid_value
 
 SCHEMA_VERSION = 1
 MODEL_ONNX = "model.onnx"
@@ -48,6 +48,8 @@ class ModelMeta:
     # memory, its state: see STATE_FIELDS and aisra.policy.
     kind: str = "mlp"
     state: dict[str, Any] | None = None
+    # The laser most training scans came from (TrainingLaser; absent in older files).
+    laser: dict[str, Any] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -55,6 +57,8 @@ class ModelMeta:
         order = ["schema_version", "kind", "classes", "beams", "angle_convention", "invalid_value"]
         if d["state"] is None:  # a memoryless model has no state to describe
             del d["state"]
+        if d["laser"] is None:
+            del d["laser"]
         return {k: d[k] for k in order} | {k: v for k, v in d.items() if k not in order}
 
     @classmethod
@@ -68,8 +72,8 @@ class ModelMeta:
             )
         if d.get("kind") in FORWARD_MODEL_KINDS:
             raise ModelError(
-                f"this is a forward model of the laser (kind {d['kind']!r}), not a policy: give "
-                "it as forward_model_dir",
+                f"this is a forward model of the laser (kind {d['kind']!r}), not a policy (the "
+                "studies run it: python -m studies.laser_outages --forward-model-dir)",
                 path,
             )
         known = set(cls.__dataclass_fields__)
@@ -86,6 +90,8 @@ class ModelMeta:
 
     def validate(self, path: Path | str = MODEL_JSON) -> None:
         check_kind(self.kind, self.state, path)
+        if self.laser is not None:
+            TrainingLaser.from_meta(self.laser, path)
         if not self.classes or any(c not in CLASS_NAMES for c in self.classes):
             raise ModelError(f"classes {self.classes!r} are not drive classes", path)
         if len(set(self.classes)) != len(self.classes):
@@ -106,12 +112,96 @@ class ModelMeta:
                 raise ModelError(f"velocity for class {name!r} must be [linear, angular]", path)
 
 
+@dataclass(frozen=True)
+class TrainingLaser:
+    """The laser a model was trained on (``model.json``'s ``laser``), and how another maps on.
+
+    A robot's laser that reaches further than the training laser is read as the training laser
+    would have seen the world (:meth:`onto`): returns beyond its ``range_max`` become no-returns,
+    as they were in every training scan. What cannot be mapped (a shorter reach, another field
+    of view or beam count) is said by :meth:`mismatches`.
+    """
+
+    beams: int
+    field_of_view_deg: float
+    range_min: float
+    range_max: float
+
+    # Differences below these are the same laser (rounding, firmware revisions).
+    FOV_TOLERANCE_DEG = 1.0
+    RANGE_TOLERANCE = 0.05  # relative
+
+    @classmethod
+    def from_meta(cls, d: Any, path: Path | str = MODEL_JSON) -> TrainingLaser:
+        keys = ("beams", "field_of_view_deg", "range_min", "range_max")
+        if not isinstance(d, dict) or any(k not in d for k in keys):
+            raise ModelError(f"laser must give {', '.join(keys)}", path)
+        beams, fov, lo, hi = (d[k] for k in keys)
+        numbers = (fov, lo, hi)
+        if (
+            isinstance(beams, bool)
+            or not isinstance(beams, int)
+            or beams <= 0
+            or not all(
+                isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+                for v in numbers
+            )
+            or not 0 < fov <= 360.0
+            or not hi > 0
+            or lo > hi
+        ):
+            raise ModelError(f"laser {d!r} is not a laser geometry", path)
+        return cls(beams, float(fov), float(lo), float(hi))
+
+    def onto(self, geometry: ScanGeometry) -> ScanGeometry:
+        """``geometry`` with its reach cut to the training laser's: the same object when it does
+        not reach further."""
+        if geometry.range_max <= self.range_max:
+            return geometry
+        return replace(geometry, range_max=max(self.range_max, geometry.range_min))
+
+    def mismatches(self, geometry: ScanGeometry) -> list[str]:
+        """What differs between a scan's raw geometry (before any mounting) and this laser, in
+        words for a warning; [] when they match."""
+        out = []
+        fov = math.degrees(geometry.field_of_view)
+        if abs(fov - self.field_of_view_deg) > self.FOV_TOLERANCE_DEG:
+            out.append(
+                f"field of view {fov:.4g}° where the model was trained on "
+                f"{self.field_of_view_deg:.4g}°"
+                + (
+                    ": the beams this laser does not cover read as no-return"
+                    if fov < self.field_of_view_deg
+                    else ""
+                )
+            )
+        if geometry.count != self.beams:
+            out.append(
+                f"{geometry.count} beams where the model was trained on {self.beams} "
+                "(resampled onto the model's grid)"
+            )
+        rel = abs(geometry.range_max - self.range_max) / self.range_max
+        if rel > self.RANGE_TOLERANCE:
+            if geometry.range_max > self.range_max:
+                out.append(
+                    f"range_max {geometry.range_max:g} m where the model was trained on "
+                    f"{self.range_max:g} m: returns beyond {self.range_max:g} m are read as "
+                    "no-return, as the training laser saw them"
+                )
+            else:
+                out.append(
+                    f"range_max {geometry.range_max:g} m where the model was trained on "
+                    f"{self.range_max:g} m: it never saw a laser this short; retrain on this laser"
+                )
+        return out
+
+
 # The model kinds this AISRA can drive. A stateful kind's model.onnx takes ``ranges [1, beams]``
 # and its state, and returns the probabilities and the new state (see aisra.policy).
 MODEL_KINDS: tuple[str, ...] = ("mlp", "history", "esn")
 STATEFUL_KINDS: tuple[str, ...] = ("history", "esn")
-# The kinds of a forward model of the laser (aisra.forward): model.json files a policy loader
-# refuses by name.
+# The kinds of a forward model of the laser (aisra.forward, studies.forward_model): model.json
+# files a policy loader refuses by name.
 FORWARD_MODEL_KINDS: tuple[str, ...] = ("forward_copy", "forward_rigid", "forward_esn")
 # model.json "state": the graph's state input/output names, the state's shape, how it starts
 # ("zeros"; "repeat_scan": the first scan after a reset, repeated) and the stamp gap in seconds

@@ -48,7 +48,14 @@ probabilities are in the decision whoever drives).
    the command's arc for ``clearance_distance`` m would bring it onto a valid return of this scan
    or of the last ``clearance_memory`` seconds (remembered returns moved by the commands sent);
    a command that does not turn then turns in place at ``clearance_turn`` rad/s away from what
-   blocks it (0: it stands).
+   blocks it (0: it stands). With ``approach_time`` > 0 it also blocks a command that would
+   meet, within that time, a return that moves between scans (a walker) where it will be
+   (:mod:`aisra.tracking`).
+
+Perception costs a handful of numpy calls per scan: one validity mask, one masked copy of the
+ranges and one ``reduceat`` give both sectors' nearest returns and the whole scan's (the
+clearance memory turns only the returns within its reach into points, and none when the
+nearest is beyond); the sectors are made once per geometry.
 
 Then the command that goes out is recorded (:meth:`Controller._sent`): what the clearance
 memory is moved by, what ``low_confidence: last`` repeats, and the turn that ``turn_hold`` keeps
@@ -176,6 +183,27 @@ class _Sector(NamedTuple):
     beams: npt.NDArray[np.intp]  # sensor beams within the half-angle of the sector's centre
 
 
+class _Tables:
+    """What the perception of one geometry's scans needs, made once: the front and rear
+    sectors, the order that gathers a scan as its front sector's beams, its rear's, then every
+    beam, so that one ``np.minimum.reduceat`` gives the nearest valid return of each, and a
+    buffer for the scan's ranges with the invalid returns masked."""
+
+    def __init__(self, geometry: ScanGeometry, front: _Sector, rear: _Sector) -> None:
+        self.geometry = geometry
+        self.front, self.rear = front, rear
+        sizes = (len(front.beams), len(rear.beams), geometry.count)
+        self.order = np.concatenate((front.beams, rear.beams, np.arange(geometry.count)))
+        self.order = self.order.astype(np.intp)
+        self.front_size = sizes[0]
+        # reduceat cannot reduce an empty part: the starts of the parts that are not, and
+        # which of the three (front, rear, all) they are
+        starts = np.cumsum((0, *sizes[:2]))
+        self.parts = [k for k in range(3) if sizes[k]]
+        self.starts = starts[self.parts].astype(np.intp)
+        self.masked = np.empty(geometry.count, dtype=np.float32)
+
+
 class Controller:
     """Runs the command pipeline (:data:`STAGES`) with one policy and one :class:`Settings`."""
 
@@ -186,12 +214,18 @@ class Controller:
         self.table = velocity_table(self.classes, policy.meta.velocities, self.settings)
         self.stats = ControlStats()
         self._sectors: dict[tuple[ScanGeometry, float, float], _Sector] = {}
+        self._tables: dict[ScanGeometry, _Tables] = {}
+        self._last_tables: _Tables | None = None
         self._window = np.zeros(self.settings.smoothing, dtype=np.int64)
         self._filled = 0
         self._next = 0
         self._last = (0.0, 0.0)
         self._blind = FrontBlind()
         self._clearance = Clearance()
+        # The command the clearance stage checked for the last scan and the nearest return
+        # behind it was checked against (read only: the markers).
+        self.checked: tuple[float, float] = (0.0, 0.0)
+        self.behind = math.inf
         self._turn = _TurnMemory()
         # A model with memory (aisra.policy.StepState): its state starts afresh here (node
         # start), on reset() (watchdog, re-enable) and when the scan stamps jump.
@@ -200,6 +234,16 @@ class Controller:
         self.state_resets = 0
         if self._stateful:
             policy.reset_state()
+
+    @property
+    def table(self) -> npt.NDArray[np.float64]:
+        """``(classes, 2)``: the command of each class (:func:`velocity_table`)."""
+        return self._table
+
+    @table.setter
+    def table(self, table: npt.NDArray[np.float64]) -> None:
+        self._table = table
+        self._rows: list[tuple[float, float]] = [(float(v), float(w)) for v, w in table]
 
     # -- the per-scan pipeline --------------------------------------------------------------
 
@@ -237,18 +281,28 @@ class Controller:
             probs = self.policy.step_proba(pre.ranges)
         else:
             probs = self.policy.predict_proba(pre.ranges)[0]
-        if not np.isfinite(probs).all():
+        p = probs.tolist()  # a few classes: Python's checks cost less than numpy's calls
+        if not all(map(math.isfinite, p)):
             return self._unusable(src)
-        # perception: what the safety monitor checks against
+        # perception: what the safety monitor checks against, from one validity mask
         s = self.settings
-        nearest, blind_share = self._front(r, geometry)
-        behind = self._rear(r, geometry) if s.rear_stop_distance > 0.0 else math.inf
+        nearest, blind_share, behind, closest, masked = self._perceive(r, geometry, pre.valid)
         self._blind.update(blind_share, s.front_blind_share)
         if s.clearance_distance > 0.0:
             reach = reach_of(s.clearance_distance, s.clearance_half_width)
-            self._clearance.update(r, geometry, self._last, stamp, reach, s.clearance_memory)
+            self._clearance.update(
+                r,
+                geometry,
+                self._last,
+                stamp,
+                reach,
+                s.clearance_memory,
+                masked,
+                closest,
+                s.approach_time > 0.0,
+            )
         # source and behaviour filters
-        top = int(probs.argmax())
+        top = p.index(max(p))  # the first of the largest, as argmax
         held = False
         if command is not None:
             linear, angular = float(command[0]), float(command[1])
@@ -259,7 +313,7 @@ class Controller:
             cls, reason = -1, LOW_CONFIDENCE
         else:
             cls, reason = self._vote(top), ""
-            linear, angular = (float(v) for v in self.table[cls])
+            linear, angular = self._rows[cls]
             held = self._turn.against(linear, angular, s.turn_hold)
             if held:
                 angular = -angular
@@ -280,6 +334,7 @@ class Controller:
         clearance memory: the command that may go out and the last reason."""
         s = self.settings
         events = self.stats.events
+        self.behind = behind
         lin = min(max(linear, -s.max_linear), s.max_linear) if math.isfinite(linear) else 0.0
         ang = min(max(angular, -s.max_angular), s.max_angular) if math.isfinite(angular) else 0.0
         if (lin, ang) != (linear, angular):
@@ -287,15 +342,22 @@ class Controller:
             reason = CLAMP
         if lin > 0.0 and nearest < s.stop_distance:
             events[STOP_ZONE] += 1
+            self.checked = (0.0, ang)
             return 0.0, ang, STOP_ZONE
         if lin < 0.0 and behind < s.rear_stop_distance:
             events[REAR_CHECK] += 1
             lin, reason = 0.0, REAR_CHECK
-        lin, blind = self._blind.limit(lin, s.front_blind, s.front_blind_scale, s.front_blind_scans)
-        if blind:
-            events[FRONT_BLIND] += 1
-            reason = FRONT_BLIND
-        if self._clearance.blocked(lin, ang, s.clearance_distance, s.clearance_half_width):
+        if s.front_blind != "free":  # "free" does nothing (FrontBlind.limit)
+            lin, blind = self._blind.limit(
+                lin, s.front_blind, s.front_blind_scale, s.front_blind_scans
+            )
+            if blind:
+                events[FRONT_BLIND] += 1
+                reason = FRONT_BLIND
+        self.checked = (lin, ang)
+        if self._clearance.blocked(
+            lin, ang, s.clearance_distance, s.clearance_half_width, s.approach_time
+        ):
             events[CLEARANCE] += 1
             lin, reason = 0.0, CLEARANCE
             if ang == 0.0:
@@ -331,36 +393,69 @@ class Controller:
                 return c
         return cls  # unreachable
 
-    def _front(
-        self, ranges: npt.NDArray[np.float32], geometry: ScanGeometry
-    ) -> tuple[float, float]:
-        """The nearest valid raw return in the stop sector (m; inf: none) and the share of the
-        sector's beams whose returns are invalid, from one pass over the sector."""
-        return self._nearest(ranges, geometry, 0.0, self.settings.stop_half_angle)
-
-    def _rear(self, ranges: npt.NDArray[np.float32], geometry: ScanGeometry) -> float:
-        """The nearest valid raw return within ``rear_half_angle`` of straight behind."""
-        return self._nearest(ranges, geometry, math.pi, self.settings.rear_half_angle)[0]
-
-    def _nearest(
-        self, ranges: npt.NDArray[np.float32], geometry: ScanGeometry, centre: float, half: float
-    ) -> tuple[float, float]:
-        """The nearest valid raw return within ``half`` of bearing ``centre`` (m; inf: none;
-        from the base origin when the geometry carries a mounting offset) and the share of the
-        sector's beams whose returns are invalid."""
-        beams = self._sector(geometry, centre, half)
-        if not len(beams):
-            share, nearest = 0.0, math.inf
+    def _perceive(
+        self,
+        ranges: npt.NDArray[np.float32],
+        geometry: ScanGeometry,
+        valid: npt.NDArray[np.bool_] | None = None,
+    ) -> tuple[float, float, float, float, npt.NDArray[np.float32]]:
+        """From one scan: the nearest valid raw return (:func:`aisra.scan.valid_returns`) in
+        the stop sector (m; inf: none), the share of the sector's beams whose returns are
+        invalid, the nearest valid return in the rear sector (inf when the rear check is off),
+        the nearest of the whole scan, and the scan's ranges with every invalid return +inf (in
+        beam order; a buffer reused next scan). With a mounting offset the sectors' nearest
+        returns are measured from the base origin (:func:`aisra.mounting.nearest_in`).
+        ``valid``: the scan's validity mask when the preprocessing has made it already."""
+        t = self._last_tables
+        if t is None or t.geometry is not geometry:
+            t = self._tables_of(geometry)
+        if valid is None or valid.shape != ranges.shape:
+            valid = valid_returns(ranges, geometry)
+        masked = t.masked
+        masked.fill(np.inf)
+        np.copyto(masked, ranges, where=valid)
+        found = np.minimum.reduceat(masked[t.order], t.starts).tolist()
+        if len(found) == 3:
+            nearest, behind, closest = found
         else:
-            sector = ranges[beams]
-            ok = valid_returns(sector, geometry)
-            share = 1.0 - np.count_nonzero(ok) / len(beams)
-            nearest = float(np.where(ok, sector, np.inf).min())
+            nearest = behind = closest = math.inf
+            for k, v in zip(t.parts, found, strict=True):
+                if k == 0:
+                    nearest = v
+                elif k == 1:
+                    behind = v
+                else:
+                    closest = v
+        n = t.front_size
+        share = 1.0 - int(np.count_nonzero(valid[t.front.beams])) / n if n else 0.0
+        s = self.settings
+        if s.rear_stop_distance <= 0.0:
+            behind = math.inf
         if geometry.has_origin:  # a mounting offset: bearings and distances from the base
-            nearest = nearest_in(ranges, geometry, centre, half)
-        return nearest, share
+            nearest = nearest_in(ranges, geometry, 0.0, s.stop_half_angle)
+            if s.rear_stop_distance > 0.0:
+                behind = nearest_in(ranges, geometry, math.pi, s.rear_half_angle)
+        return nearest, share, behind, closest, masked
 
-    def _sector(self, geometry: ScanGeometry, centre: float, half: float) -> npt.NDArray[np.intp]:
+    def _tables_of(self, geometry: ScanGeometry) -> _Tables:
+        """The perception tables of ``geometry`` with the current settings: the last ones
+        again while the geometry is the same object (it is frozen), else made once per
+        geometry (:meth:`reconfigure` starts afresh)."""
+        last = self._last_tables
+        if last is not None and last.geometry is geometry:
+            return last
+        found = self._tables.get(geometry)
+        if found is None:
+            s = self.settings
+            front = self._sector(geometry, 0.0, s.stop_half_angle)
+            rear = self._sector(geometry, math.pi, s.rear_half_angle)
+            if len(self._tables) >= 32:  # a sensor's geometry is fixed; bound it anyway
+                self._tables.clear()
+            found = self._tables[geometry] = _Tables(geometry, front, rear)
+        self._last_tables = found
+        return found
+
+    def _sector(self, geometry: ScanGeometry, centre: float, half: float) -> _Sector:
         """The sensor beams within ``half`` of bearing ``centre`` (cached per geometry)."""
         key = (geometry, centre, half)
         found = self._sectors.get(key)
@@ -371,7 +466,12 @@ class Controller:
             if len(self._sectors) >= 32:  # a sensor's geometry is fixed; bound it anyway
                 self._sectors.clear()
             self._sectors[key] = found
-        return found.beams
+        return found
+
+    @property
+    def clearance(self) -> Clearance:
+        """The clearance memory and sweep (read only: the markers draw its points)."""
+        return self._clearance
 
     # -- run-time reconfiguration -----------------------------------------------------------
 
@@ -394,8 +494,12 @@ class Controller:
             old.clearance_memory,
         ):
             self._clearance.reset()  # no stale points from before the check was (re)configured
+        if settings.approach_time != old.approach_time:
+            self._clearance.movers.reset()  # nor stale tracks
         self.settings = settings
         self.table = table
+        self._tables.clear()  # the sectors' half-angles may have changed
+        self._last_tables = None
 
     # -- the watchdog and the enable switch -------------------------------------------------
 

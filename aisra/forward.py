@@ -1,42 +1,33 @@
-"""A forward model of the laser: predict the next scan, and ride through a short dropout.
+"""The forward model of the laser that the node rides a dropout through, and the ride-through.
 
 A forward model maps the current preprocessed scan (canonical grid, metres, invalid returns at
 ``range_max``: "nothing seen") and the command about to be executed for one scan period to the
-next scan. Three predictors share one interface (:class:`ForwardModel`):
-
-- :class:`CopyForward` (kind ``forward_copy``): the next scan is the current one;
-- :class:`RigidForward` (kind ``forward_rigid``): the current scan moved by the commanded
-  motion over one period (:func:`rigid_predict`, pure geometry, no training);
-- :class:`OnnxForward` (kind ``forward_esn``): the learned reservoir model that
-  :mod:`training.forward_model` fits and exports, one step per ``session.run`` with the
-  reservoir state as input and output.
-
-A forward model's directory holds a ``model.json`` with one of :data:`FORWARD_KINDS`; the
-policy loader refuses those kinds (:func:`aisra.artifact.ModelMeta.from_dict`), and
-:func:`load_forward` refuses a policy's.
+next scan (:class:`ForwardModel`). The product's is :class:`RigidForward`: the current scan
+moved by the commanded motion over one period (:func:`rigid_predict`, pure geometry, no
+training). The learned models it was measured against (a reservoir or a small network, alone or
+correcting the rigid prediction) are :mod:`studies.forward_model`; on held-out blocks of two real
+recordings and of simulated driving none beat rigid's median error at 10 steps
+(docs/reference/node.md, "Riding through a laser dropout"), so none ships.
 
 :class:`RideThrough` is the node's ride-through, free of ROS: after one scan period without a
 scan it feeds the predicted scan to the :class:`~aisra.control.Controller` (source
 ``predicted``, the policy's command scaled by ``speed_scale`` before the safety monitor, which
 acts on the predicted ranges), until a real scan arrives (the first real scan ends it) or
 ``horizon`` seconds on predicted scans are used up; then it asks for a stop.
-Runtime imports: numpy, onnxruntime (for ``forward_esn`` only) and ``aisra``.
+:class:`PeriodMeter` measures the scan period it needs from the real scans' arrival times.
+Runtime imports: numpy and ``aisra``.
 """
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
-from pathlib import Path
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 import numpy.typing as npt
 
-from aisra.artifact import FORWARD_MODEL_KINDS, MODEL_JSON, MODEL_ONNX, sha256_file
-from aisra.atomic import write_json
-from aisra.errors import AisraError, ModelError
+from aisra.errors import AisraError
 from aisra.scan import TWO_PI, ScanGeometry, canonical_angles
 from aisra.settings import check_value
 
@@ -46,19 +37,7 @@ if TYPE_CHECKING:
 FloatArray = npt.NDArray[np.float64]
 F32 = npt.NDArray[np.float32]
 
-FORWARD_SCHEMA_VERSION = 1
-FORWARD_COPY = "forward_copy"
 FORWARD_RIGID = "forward_rigid"
-FORWARD_ESN = "forward_esn"
-FORWARD_KINDS: tuple[str, ...] = FORWARD_MODEL_KINDS
-assert FORWARD_KINDS == (FORWARD_COPY, FORWARD_RIGID, FORWARD_ESN)
-# ONNX names of a forward_esn step graph.
-RANGES_IN = "ranges"
-BASE_IN = "base"  # the prediction the reservoir's readout corrects (copy or rigid), [1, beams]
-COMMAND_IN = "command"
-STATE_IN = "state"
-NEXT_OUT = "next_ranges"
-STATE_OUT = "state_out"
 # Predicted ranges are kept at least this far (m): a preprocessed range below the geometry's
 # range_min would count as an invalid return, i.e. as "nothing seen".
 MIN_PREDICTED_RANGE = 0.01
@@ -164,29 +143,24 @@ class ForwardModel(Protocol):
 
 
 @dataclass
-class CopyForward:
-    """The next scan equals the current one."""
-
-    beams: int = 360
-    period: float = 0.2
-    range_max: float = 3.5
-    kind: str = FORWARD_COPY
-
-    def reset(self) -> None:
-        pass
-
-    def step(self, ranges: npt.ArrayLike, linear: float, angular: float) -> F32:
-        return np.clip(np.asarray(ranges, dtype=np.float32), MIN_PREDICTED_RANGE, self.range_max)
-
-
-@dataclass
 class RigidForward:
-    """The current scan moved by the commanded motion over one period (:func:`rigid_predict`)."""
+    """The current scan moved by the commanded motion over one period (:func:`rigid_predict`).
 
-    beams: int = 360
-    period: float = 0.2
-    range_max: float = 3.5
+    ``beams``: the policy's; ``period``: s between scans (measured, :class:`PeriodMeter`);
+    ``range_max``: the laser's, m. No defaults: a wrong period or range is a wrong prediction.
+    """
+
+    beams: int
+    period: float
+    range_max: float
     kind: str = FORWARD_RIGID
+
+    def __post_init__(self) -> None:
+        for name in ("beams", "period", "range_max"):
+            value = getattr(self, name)
+            ok = isinstance(value, int | float | np.number) and not isinstance(value, bool)
+            if not (ok and math.isfinite(value) and value > 0):
+                raise AisraError(f"rigid forward model: {name} must be positive, got {value!r}")
 
     def reset(self) -> None:
         pass
@@ -196,110 +170,32 @@ class RigidForward:
         return out.astype(np.float32)
 
 
-class OnnxForward:
-    """A ``forward_esn`` directory: ``model.onnx`` (one step, state in and out) + ``model.json``."""
+class PeriodMeter:
+    """The scan period from the real scans' arrival times on the caller's clock.
 
-    kind = FORWARD_ESN
+    :meth:`add` each arrival; the period is the median of the first ``gaps`` gaps between
+    consecutive arrivals (so one dropout or a late scan among them does not set it), None until
+    then. A gap that is not positive (a clock that stood still or went back: a simulator
+    restarted, a bag looped) is not counted. Once measured it stays.
+    """
 
-    def __init__(self, model_dir: Path | str, meta: dict[str, Any]) -> None:
-        import onnxruntime as ort
+    def __init__(self, gaps: int = 5) -> None:
+        if gaps < 1:
+            raise ValueError("gaps must be at least 1")
+        self.gaps = gaps
+        self.period: float | None = None
+        self._last: float | None = None
+        self._seen: list[float] = []
 
-        path = Path(model_dir) / MODEL_ONNX
-        if not path.is_file():
-            raise ModelError("no model.onnx here", path)
-        if sha256_file(path) != meta.get("onnx_sha256"):
-            raise ModelError("SHA-256 does not match model.json's onnx_sha256", path)
-        options = ort.SessionOptions()
-        options.intra_op_num_threads = 1
-        options.inter_op_num_threads = 1
-        self.session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
-        self.beams = int(meta["beams"])
-        self.period = float(meta["period"])
-        self.range_max = float(meta["range_max"])
-        self.base = str(meta.get("base", "copy"))
-        if self.base not in ("copy", "rigid"):
-            raise ModelError(f"forward model base must be copy or rigid, got {self.base!r}", path)
-        shape = meta["state"]["shape"]
-        self.state_shape = tuple(int(d) for d in shape)
-        self.state = np.zeros(self.state_shape, dtype=np.float32)
-
-    def reset(self) -> None:
-        self.state = np.zeros(self.state_shape, dtype=np.float32)
-
-    def step(self, ranges: npt.ArrayLike, linear: float, angular: float) -> F32:
-        row = np.asarray(ranges, dtype=np.float32).reshape(1, self.beams)
-        cmd = np.array([[linear, angular]], dtype=np.float32)
-        base = (
-            rigid_predict(row, linear, angular, self.period, self.range_max).astype(np.float32)
-            if self.base == "rigid"
-            else row
-        )
-        feed = {RANGES_IN: row, BASE_IN: base, COMMAND_IN: cmd, STATE_IN: self.state}
-        nxt, new = self.session.run([NEXT_OUT, STATE_OUT], feed)
-        if np.isfinite(new).all():
-            self.state = new
-        out: F32 = np.clip(
-            np.nan_to_num(nxt[0], nan=MIN_PREDICTED_RANGE), MIN_PREDICTED_RANGE, self.range_max
-        )
-        return out
-
-
-def read_forward_meta(model_dir: Path | str) -> dict[str, Any]:
-    """``model.json`` of a forward model, checked; :class:`ModelError` for anything else."""
-    path = Path(model_dir) / MODEL_JSON
-    try:
-        meta = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ModelError("no model.json here", path) from None
-    except (OSError, json.JSONDecodeError) as e:
-        raise ModelError(f"cannot read: {e}", path) from None
-    if not isinstance(meta, dict) or meta.get("kind") not in FORWARD_KINDS:
-        kind = meta.get("kind", "mlp") if isinstance(meta, dict) else None
-        raise ModelError(
-            f"model kind {kind!r} is not a forward model of the laser ({', '.join(FORWARD_KINDS)})"
-            "; a policy goes in model_dir",
-            path,
-        )
-    if meta.get("schema_version") != FORWARD_SCHEMA_VERSION:
-        raise ModelError(f"forward schema_version must be {FORWARD_SCHEMA_VERSION}", path)
-    for key in ("beams", "period", "range_max"):
-        value = meta.get(key)
-        if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-            raise ModelError(f"forward model {key} must be a positive number, got {value!r}", path)
-    if meta["kind"] == FORWARD_ESN and not isinstance(meta.get("state"), dict):
-        raise ModelError("a forward_esn model needs a state", path)
-    return meta
-
-
-def load_forward(model_dir: Path | str) -> ForwardModel:
-    """The predictor a forward model directory describes."""
-    meta = read_forward_meta(model_dir)
-    args = (int(meta["beams"]), float(meta["period"]), float(meta["range_max"]))
-    if meta["kind"] == FORWARD_COPY:
-        return CopyForward(*args)
-    if meta["kind"] == FORWARD_RIGID:
-        return RigidForward(*args)
-    return OnnxForward(model_dir, meta)
-
-
-def write_baseline_dir(
-    model_dir: Path | str, kind: str, beams: int, period: float, range_max: float
-) -> Path:
-    """A model directory for a predictor without weights (``forward_copy``/``forward_rigid``)."""
-    if kind not in (FORWARD_COPY, FORWARD_RIGID):
-        raise AisraError(f"{kind!r} is not a baseline predictor")
-    out = Path(model_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    meta = {
-        "schema_version": FORWARD_SCHEMA_VERSION,
-        "kind": kind,
-        "beams": beams,
-        "period": period,
-        "range_max": range_max,
-        "what": "a forward model of the laser (next scan from scan + command); not a policy",
-    }
-    write_json(out / MODEL_JSON, meta)
-    return out
+    def add(self, now: float) -> float | None:
+        """One real scan arrived at ``now`` (s); the period once measured."""
+        if self.period is None:
+            if self._last is not None and now > self._last:
+                self._seen.append(now - self._last)
+            self._last = now
+            if len(self._seen) >= self.gaps:
+                self.period = float(np.median(self._seen))
+        return self.period
 
 
 # -- riding through a dropout -------------------------------------------------------------
@@ -426,18 +322,14 @@ class RideThrough:
 
 
 __all__ = [
-    "FORWARD_KINDS",
+    "FORWARD_RIGID",
     "STOP",
-    "CopyForward",
     "ForwardModel",
-    "OnnxForward",
+    "PeriodMeter",
     "RideConfig",
     "RideThrough",
     "RigidForward",
     "canonical_geometry",
-    "load_forward",
     "motion_over",
-    "read_forward_meta",
     "rigid_predict",
-    "write_baseline_dir",
 ]

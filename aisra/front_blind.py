@@ -2,9 +2,9 @@
 
 An invalid return (:func:`aisra.scan.valid_returns`) counts as "nothing there" for the stop
 zone, so a dark obstacle straight ahead, which a real low-cost laser does not see (issue 17,
-docs/sim.md "Laser profiles"), is invisible to it too. ``ControlConfig.front_blind`` says what to
-do when the share of the stop sector's raw beams that are invalid is at least
-``front_blind_share`` for ``front_blind_scans`` consecutive scans:
+docs/reference/simulator.md "Laser profiles"), is invisible to it too.
+``ControlConfig.front_blind`` says what to do when the share of the stop sector's raw beams that
+are invalid is at least ``front_blind_share`` for ``front_blind_scans`` consecutive scans:
 
 - ``free`` (the default; the behaviour before this setting): nothing;
 - ``slow``: forward motion is scaled by ``front_blind_scale`` (turning and backing unchanged);

@@ -13,9 +13,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from aisra.artifact import STATEFUL_KINDS, ModelMeta, check_artifact
+from aisra.artifact import STATEFUL_KINDS, ModelMeta, TrainingLaser, check_artifact
 from aisra.errors import ModelError
-from aisra.scan import Preprocessed, ScanGeometry, preprocess_scan
+from aisra.scan import Preprocessed, ScanGeometry, preprocess_scan, valid_returns
 
 
 class StepState:
@@ -106,6 +106,11 @@ class OnnxPolicy:
         self.model_dir = Path(model_dir)
         self.meta: ModelMeta
         self.meta, onnx_path = check_artifact(self.model_dir)
+        # The training laser (None for a model.json without one) and the last scan geometry
+        # mapped onto it.
+        self.laser = TrainingLaser.from_meta(self.meta.laser) if self.meta.laser else None
+        self._onto_from: ScanGeometry | None = None
+        self._onto_to: ScanGeometry | None = None
         options = ort.SessionOptions()
         options.intra_op_num_threads = intra_op_threads
         if intra_op_threads == 1:
@@ -187,10 +192,20 @@ class OnnxPolicy:
         return out
 
     def preprocess(self, ranges: npt.ArrayLike, geometry: ScanGeometry) -> Preprocessed:
-        """The shared preprocessing with this model's beams and invalid value."""
-        return preprocess_scan(
-            ranges, geometry, beams=self.meta.beams, invalid_value=self.meta.invalid_value
-        )
+        """The shared preprocessing with this model's beams and invalid value, on the laser it
+        was trained on (:meth:`aisra.artifact.TrainingLaser.onto`: a laser that reaches further
+        is cut to its reach). ``invalid`` and ``valid`` are of this laser's own returns."""
+        onto = self._onto_to
+        if geometry is not self._onto_from or onto is None:  # callers keep one geometry object
+            onto = self.laser.onto(geometry) if self.laser else geometry
+            self._onto_from, self._onto_to = geometry, onto
+        meta = self.meta
+        pre = preprocess_scan(ranges, onto, beams=meta.beams, invalid_value=meta.invalid_value)
+        if onto is geometry:
+            return pre
+        valid = valid_returns(np.asarray(ranges, dtype=np.float32), geometry)
+        invalid = geometry.count - np.count_nonzero(valid, axis=-1)
+        return Preprocessed(pre.ranges, np.asarray(invalid, dtype=np.int64), valid)
 
     def predict_proba(self, x: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
         """Class probabilities for preprocessed ranges, shape ``(n, beams)`` → ``(n, classes)``.

@@ -112,10 +112,13 @@ class ScanGeometry:
 
 
 class Preprocessed(NamedTuple):
-    """Resampled ranges (float32, metres) and the number of invalid raw returns per scan."""
+    """Resampled ranges (float32, metres), the number of invalid raw returns per scan and the
+    raw returns' validity (:func:`valid_returns`, shaped like the raw ranges: the controller's
+    perception reuses it instead of computing it again)."""
 
     ranges: npt.NDArray[np.float32]
     invalid: npt.NDArray[np.int64]
+    valid: npt.NDArray[np.bool_] | None = None
 
 
 def valid_returns(ranges: npt.NDArray[np.float32], geometry: ScanGeometry) -> npt.NDArray[np.bool_]:
@@ -180,7 +183,7 @@ class _Resampler:
             invalid = np.asarray(g.count - np.count_nonzero(valid), dtype=np.int64)
         else:
             invalid = (g.count - np.count_nonzero(valid, axis=-1)).astype(np.int64)
-        return Preprocessed(out, invalid)
+        return Preprocessed(out, invalid, valid)
 
 
 # A return's angular footprint seen from the base origin grows as range / distance; this caps it
@@ -213,6 +216,7 @@ class _Reprojector:
     def __call__(self, r: npt.NDArray[np.float32], invalid_value: float) -> Preprocessed:
         g = self.geometry
         valid = valid_returns(r, g)
+        r = np.where(valid, r, np.float32(0.0))  # no NaN/inf point: each is masked out below
         px = r * self.cos
         px += np.float32(g.origin_x)
         py = r * self.sin
@@ -247,8 +251,8 @@ class _Reprojector:
         res[res == np.inf] = invalid_value
         counts = g.count - np.count_nonzero(valid, axis=-1)
         if r.ndim == 1:
-            return Preprocessed(res[0], np.asarray(counts, dtype=np.int64))
-        return Preprocessed(res, counts.astype(np.int64))
+            return Preprocessed(res[0], np.asarray(counts, dtype=np.int64), valid)
+        return Preprocessed(res, counts.astype(np.int64), valid)
 
 
 @lru_cache(maxsize=64)

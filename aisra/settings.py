@@ -8,7 +8,7 @@
   (``ros_nodes.params``, :meth:`Settings.from_values`, :meth:`Settings.validate`);
 - the shipped parameter file ``ros_nodes/config/aisra.yaml`` (:func:`params_yaml`; a test
   checks that the file in the repository is what it gives);
-- the parameter table of ``docs/node.md`` (:func:`markdown_table`, checked likewise);
+- the parameter table of ``docs/reference/parameters.md`` (:func:`markdown_table`, checked likewise);
 - the options of the desktop tools that drive a model (``sim.settings_cli``), each of which also
   reads the node's own ``ros__parameters`` YAML with ``--params-file``.
 
@@ -184,6 +184,14 @@ class Settings:
         high=10.0,
         group=SAFETY,
     )
+    approach_time: float = setting(
+        0.0,
+        "time ahead the clearance check also looks at returns that move between scans (walkers), each where it will be (0: off)",
+        unit="s",
+        low=0.0,
+        high=5.0,
+        group=SAFETY,
+    )
     max_linear: float = setting(
         BURGER_MAX_LINEAR, "|linear| is clamped to this", unit="m/s", low=0.0, group=SAFETY
     )
@@ -247,6 +255,14 @@ class Settings:
         choices=("single", "events"),
         group=NODE,
     )
+    markers_rate: float = setting(
+        5.0,
+        "~/markers (visualization_msgs/MarkerArray for RViz: stop sector, swept footprint, remembered returns, rear sector, class) at most this often, by scan stamp, while subscribed (0: off)",
+        unit="Hz",
+        low=0.0,
+        high=100.0,
+        group=NODE,
+    )
     # -- where the laser is -----------------------------------------------------------------
     base_frame: str = setting(
         "base_link",
@@ -287,10 +303,11 @@ class Settings:
         False, "the laser is mounted upside down (its scan is mirrored)", **RO, group=MOUNTING
     )
     # -- riding through a laser dropout on predicted scans (aisra.forward) ------------------
-    forward_model_dir: str = setting(
-        "",
-        "a forward model of the laser (aisra.forward): ride through scan dropouts on predicted scans ('' = off: the watchdog alone)",
+    forward_model: str = setting(
+        "off",
+        "ride through scan dropouts on predicted scans: 'off' (the watchdog alone) or 'rigid' (the last scan moved by the commands sent; beams from model.json, range_max from the scans, the scan period measured from them)",
         **RO,
+        choices=("off", "rigid"),
         group=RIDE,
     )
     ride_through_horizon: float = setting(
@@ -434,7 +451,7 @@ class Settings:
             elif name in known:
                 plain[name] = coerce(known[name], value)
             else:
-                raise AisraError(f"{name!r} is not a setting (see docs/node.md, Parameters)")
+                raise AisraError(f"{name!r} is not a setting (see docs/reference/parameters.md)")
         return replace(self, **plain, velocities=velocities).validate()
 
     def parameters(self) -> dict[str, ParamValue]:
@@ -615,7 +632,7 @@ def params_yaml() -> str:
 
 
 def markdown_table() -> str:
-    """The parameter table of ``docs/node.md``."""
+    """The parameter table of ``docs/reference/parameters.md``."""
     rows = [
         "| parameter | default | unit | range | live | what it does |",
         "| --- | --- | --- | --- | --- | --- |",

@@ -38,12 +38,15 @@ from data_tools.match import (
     MatchKind,
     MatchRule,
     alternative,
+    classes_of,
     drop_counts,
     gaps,
     match,
+    match_rows,
     matching_report,
 )
 from data_tools.progress import progress_bar
+from data_tools.recorded import VELOCITIES_KEY, class_velocities
 from data_tools.scaler import fit_scaler
 from data_tools.scans import ScanBlock, ScanCollector, compact_rows
 from data_tools.split import SPLIT_KINDS, SplitKind, block_ids, block_split, stratified_split
@@ -329,6 +332,17 @@ class _Kept:
     keep: npt.NDArray[np.intp]
     classes: npt.NDArray[np.int64]
     blocks: npt.NDArray[np.int64]
+    # linear.x and angular.z of the label message of each kept row (NaN for joystick labels)
+    twist: npt.NDArray[np.float64]
+
+
+def _twist(labels: pd.DataFrame, rows: npt.NDArray[np.int64]) -> npt.NDArray[np.float64]:
+    """``(len(rows), 2)``: the matched label messages' linear.x and angular.z (NaN without)."""
+    out = np.full((len(rows), 2), np.nan)
+    if "linear_x" in labels and "angular_z" in labels and len(rows):
+        out[:, 0] = labels["linear_x"].to_numpy(dtype=np.float64)[rows]
+        out[:, 1] = labels["angular_z"].to_numpy(dtype=np.float64)[rows]
+    return out
 
 
 def _match_all(
@@ -348,7 +362,8 @@ def _match_all(
     for bag in bags:
         s = bag.scans
         dropped[DROP_UNUSABLE] += s.unusable
-        cls = match(s.stamps, bag.labels, rule)
+        rows = match_rows(s.stamps, bag.labels, rule)
+        cls = classes_of(rows, bag.labels)
         for r, c in ((rule, cls), (other, match(s.stamps, bag.labels, other))):
             for k, v in drop_counts(c, r.kind).items():
                 unlabelled[r.kind][k] += v
@@ -363,7 +378,7 @@ def _match_all(
         start = int(s.stamps.min()) if len(s.stamps) else 0
         blocks = block_ids(s.stamps, start, options.block_seconds) + block_offset
         block_offset = int(blocks.max()) + 1 if len(blocks) else block_offset
-        kept.append(_Kept(bag, keep, cls[keep], blocks[keep]))
+        kept.append(_Kept(bag, keep, cls[keep], blocks[keep], _twist(bag.labels, rows[keep])))
     lo = options.labels
     return kept, matching_report(rule, labelled, unlabelled, timing, lo.topic_name, lo.kind)
 
@@ -456,6 +471,12 @@ def extract(
             "frame": _frame_details(bags, options),
             "options": _options_dict(options),
         }
+        if options.labels.kind != "joy":  # a twist: the classes' velocities as driven
+            twist = np.concatenate([p.twist for p in parts])
+            details[VELOCITIES_KEY] = {
+                "source": f"{options.labels.topic_name}: median linear.x, angular.z of train rows",
+                "classes": class_velocities(labels, twist, ~is_test),
+            }
         report = write_dataset(
             out_dir,
             tables,

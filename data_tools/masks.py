@@ -2,8 +2,8 @@
 implementation the simulated laser, :mod:`sim.beam_dropouts`, and the training augmentation,
 ``aisra-train --augment dropout``, both use).
 
-A :class:`DropoutModel` is the ``model:`` part of a laser profile (:mod:`sim.profile`, docs/sim.md
-"Laser profiles"). Per scan, a beam's return is lost when
+A :class:`DropoutModel` is the ``model:`` part of a laser profile (:mod:`sim.profile`,
+docs/reference/simulator.md "Laser profiles"). Per scan, a beam's return is lost when
 
 - **dead sector**: its bearing lies in one of ``dead_sectors_deg`` (the robot's own body and
   mounts): always invalid;

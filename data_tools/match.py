@@ -61,12 +61,13 @@ def _ns(seconds: float) -> int | None:
     return None if math.isinf(seconds) else round(seconds * 1e9)
 
 
-def match(
+def match_rows(
     scan_stamps: npt.NDArray[np.int64], labels: pd.DataFrame, rule: MatchRule
 ) -> npt.NDArray[np.int64]:
-    """Class index of each scan's label under ``rule``, or :data:`NO_LABEL` / :data:`TOO_OLD`.
+    """Row of ``labels`` that labels each scan under ``rule``, or :data:`NO_LABEL` /
+    :data:`TOO_OLD`.
 
-    ``labels`` has ``stamp_ns`` (sorted) and ``class_index``; scans may come in any order.
+    ``labels`` has ``stamp_ns`` (sorted); scans may come in any order.
     """
     n = len(scan_stamps)
     if n == 0:
@@ -75,7 +76,9 @@ def match(
         return np.full(n, NO_LABEL, dtype=np.int64)
     order = np.argsort(scan_stamps, kind="stable")
     left = pd.DataFrame({"stamp_ns": scan_stamps[order]})
-    right = labels[["stamp_ns", "class_index"]]
+    right = pd.DataFrame(
+        {"stamp_ns": labels["stamp_ns"].to_numpy(), "row": np.arange(len(labels), dtype=np.int64)}
+    )
     last = rule.kind == "last"
     merged = pd.merge_asof(
         left,
@@ -84,14 +87,30 @@ def match(
         direction="backward" if last else "nearest",
         tolerance=_ns(rule.max_age_s if last else rule.tolerance_s),
     )
-    cls = merged["class_index"].fillna(NO_LABEL).to_numpy(dtype=np.int64, copy=True)
+    rows = merged["row"].fillna(NO_LABEL).to_numpy(dtype=np.int64, copy=True)
     if last:
         # Unlabelled after the first label message: its latest label was too old.
         first = int(right["stamp_ns"].iloc[0])
-        cls[(cls == NO_LABEL) & (left["stamp_ns"].to_numpy() >= first)] = TOO_OLD
+        rows[(rows == NO_LABEL) & (left["stamp_ns"].to_numpy() >= first)] = TOO_OLD
     out = np.empty(n, dtype=np.int64)
-    out[order] = cls
+    out[order] = rows
     return out
+
+
+def classes_of(rows: npt.NDArray[np.int64], labels: pd.DataFrame) -> npt.NDArray[np.int64]:
+    """The class index of each matched row (:func:`match_rows`), the codes kept as they are."""
+    cls = labels["class_index"].to_numpy(dtype=np.int64)
+    return np.where(rows >= 0, cls[np.maximum(rows, 0)] if len(cls) else rows, rows)
+
+
+def match(
+    scan_stamps: npt.NDArray[np.int64], labels: pd.DataFrame, rule: MatchRule
+) -> npt.NDArray[np.int64]:
+    """Class index of each scan's label under ``rule``, or :data:`NO_LABEL` / :data:`TOO_OLD`.
+
+    ``labels`` has ``stamp_ns`` (sorted) and ``class_index``; scans may come in any order.
+    """
+    return classes_of(match_rows(scan_stamps, labels, rule), labels)
 
 
 def drop_counts(cls: npt.NDArray[np.int64], kind: MatchKind) -> dict[str, int]:

@@ -86,11 +86,16 @@ def format_summary(report: dict[str, Any], out_dir: Path) -> str:
     lines.append(f"invalid returns per scan: {report['invalid_returns_per_scan']:.1f} on average")
     classes = report["classes"]
     width = max(len(c) for c in classes)
-    lines.append(f"  {'class':<{width}} {'train':>8} {'test':>8}")
+    driven = (report.get("velocities") or {}).get("classes", {})
+    head = f"  {'class':<{width}} {'train':>8} {'test':>8}"
+    lines.append(head + (f" {'m/s':>7} {'rad/s':>7}  (median as driven)" if driven else ""))
     for c in classes:
         tr = report["splits"]["train"].get(c, 0)
         te = report["splits"]["test"].get(c, 0)
-        lines.append(f"  {c:<{width}} {tr:>8} {te:>8}")
+        row = f"  {c:<{width}} {tr:>8} {te:>8}"
+        if v := driven.get(c):
+            row += f" {v['linear']:>7.3f} {v['angular']:>7.3f}"
+        lines.append(row)
     split = report.get("split", {})
     for note in split.get("notes", []):
         lines.append(f"note: {note}")

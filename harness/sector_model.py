@@ -29,9 +29,12 @@ as :mod:`aisra.adaptive_policy` reads them (a torch-free adaptable MLP for tests
 from __future__ import annotations
 
 import argparse
+import json
 import math
-from collections.abc import Sequence
+import shutil
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -170,6 +173,17 @@ def write_sector_model(
         training=training,
     )
     return write_artifact(out_dir, onnx_bytes(classes, beams, features), meta)
+
+
+def fixture_with(out: Path, edit: Callable[[dict[str, Any]], None]) -> Path:
+    """A copy of the committed sector model at ``out`` whose ``model.json`` ``edit`` changed
+    (what a model trained elsewhere would record, without training one); returns ``out``."""
+    shutil.copytree(FIXTURE, out)
+    path = out / "model.json"
+    meta = json.loads(path.read_text(encoding="utf-8"))
+    edit(meta)
+    path.write_text(json.dumps(meta), encoding="utf-8")
+    return out
 
 
 def main(argv: Sequence[str] | None = None) -> int:

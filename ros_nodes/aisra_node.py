@@ -20,7 +20,7 @@ import gc
 import signal
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -43,6 +43,7 @@ from rclpy.qos import qos_profile_sensor_data
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import LaserScan
 from std_srvs.srv import SetBool
+from visualization_msgs.msg import MarkerArray
 
 from aisra.adaptive_policy import AdaptivePolicy, adaptable
 from aisra.artifact import read_meta
@@ -50,6 +51,7 @@ from aisra.control import EVENT_STAGES, UNUSABLE_SCAN, Controller, Decision
 from aisra.errors import AisraError
 from aisra.labels import CLASS_NAMES
 from aisra.policy import OnnxPolicy
+from aisra.safety_geometry import safety_shapes
 from aisra.scan import ScanGeometry
 from aisra.settings import UNSET_IN_FILE, VELOCITY_PREFIX, Settings
 from ros_nodes import ride_through
@@ -62,7 +64,9 @@ from ros_nodes.frames import (
     tf_lookup,
 )
 from ros_nodes.interface import DIAGNOSTIC_NAME, NODE_NAME, READY_MESSAGE
+from ros_nodes.markers import MarkerMaker, MarkerThrottle
 from ros_nodes.params import (
+    PARAMS,
     TABLE,
     ParamSpec,
     help_text,
@@ -70,6 +74,7 @@ from ros_nodes.params import (
     read_settings,
     velocity_description,
     wants_help,
+    widened,
 )
 from ros_nodes.prediction import prediction_msg
 from ros_nodes.stats import LatencyWindow
@@ -82,6 +87,16 @@ class InferenceNode(Node):
     def __init__(self, **node_kwargs: Any) -> None:
         super().__init__(NODE_NAME, **node_kwargs)
         self.settings = self._declare_and_read()
+        self._load()
+        self._open_publishers()
+        self._start()
+        self._watch_parameters()
+        self._announce()
+
+    # -- the phases of start-up: ros_nodes.lifecycle_node runs them one transition at a time --
+
+    def _load(self) -> None:
+        """Load and check the model; make the controller and the laser's mounting (no topics)."""
         s = self.settings
         self.policy = (
             AdaptivePolicy(
@@ -103,9 +118,12 @@ class InferenceNode(Node):
         self.watchdog_tripped = False
         self._geometry_key: tuple[float, float, int, float, float] | None = None
         self._geometry: ScanGeometry | None = None
+        # How the scans' laser differs from the one the model was trained on ('' : it does not).
+        self.laser_warning = ""
         # The laser's mounting: resolved when a scan's frame_id changes, not per scan.
         lookup = tf_lookup(self) if s.use_tf else None
         recorded = recorded_mountings(self.policy.meta.training)
+        self._no_tf = s.use_tf and lookup is None
         self.frames = FrameResolver(
             s.base_frame,
             s.mounting(),
@@ -123,11 +141,21 @@ class InferenceNode(Node):
         self._window_scans = 0
         self._window_unusable = 0
         self._window_start = time.monotonic()
+        self._markers = MarkerThrottle()
+        self._marker_maker = MarkerMaker()
+        self._mounting_text = self._mounting_sources(lookup, recorded)
 
+    def _open_publishers(self) -> None:
+        s = self.settings
         cmd_type = TwistStamped if s.use_stamped else Twist
         self.cmd_pub = self.create_publisher(cmd_type, "cmd_vel", 10)
         self.prediction_pub = self.create_publisher(DiagnosticArray, "~/prediction", 10)
+        self.markers_pub = self.create_publisher(MarkerArray, "~/markers", 10)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+
+    def _start(self) -> None:
+        """Subscribe and serve: scans, the watchdog, diagnostics, ~/enable, teleop, ride-through."""
+        s = self.settings
         self.scan_sub = self.create_subscription(
             LaserScan, "scan", self._on_scan, qos_profile_sensor_data
         )
@@ -136,23 +164,30 @@ class InferenceNode(Node):
         # scan_timeout after that while none arrive).
         self.watchdog = self.create_timer(s.scan_timeout, self._on_watchdog)
         self.diagnostics_timer = self.create_timer(s.diagnostics_period, self._on_diagnostics)
-        # Riding through a laser dropout on predicted scans (off unless forward_model_dir).
+        # Riding through a laser dropout on predicted scans (off unless forward_model: rigid).
         self.ride = ride_through.setup(self)
 
         self._warn_unused_overrides(s)
         self.teleop = Teleop(self)  # teleop input, learning from it: ros_nodes.teleop
+
+    def _watch_parameters(self) -> None:
         # Registered after declaring, so it sees only run-time sets.
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        if hasattr(self, "add_pre_set_parameters_callback"):  # rclpy since Jazzy
+            self.add_pre_set_parameters_callback(self._widen_sets)
+
+    def _announce(self) -> None:
+        """The ready line (harness.process waits for it)."""
+        s = c = self.settings
         cmd_kind = "TwistStamped" if s.use_stamped else "Twist"
-        c = s
         self.get_logger().info(
             f"{READY_MESSAGE}: model {s.model_dir} classes {','.join(self.policy.classes)} "
             f"beams {self.policy.meta.beams} kind {self.policy.meta.kind} sha256 {self.sha256} "
             f"providers {','.join(self.policy.providers)}; "
             f"{self.scan_sub.topic_name} -> {self.cmd_pub.topic_name} ({cmd_kind}); "
             f"stop zone {c.stop_distance:g} m within ±{c.stop_half_angle:.4g} rad; "
-            f"in {s.base_frame}, laser mounting from {self._mounting_sources(lookup, recorded)}"
-            f"{' (no TF: tf2_ros cannot be imported)' if s.use_tf and lookup is None else ''}; "
+            f"in {s.base_frame}, laser mounting from {self._mounting_text}"
+            f"{' (no TF: tf2_ros cannot be imported)' if self._no_tf else ''}; "
             f"watchdog {s.scan_timeout:g} s; executor {s.executor}; "
             f"{'enabled' if self.enabled else 'disengaged'}"
         )
@@ -177,7 +212,39 @@ class InferenceNode(Node):
             parts.append(f"the laser_* defaults ({s.mounting().describe()}): nothing recorded")
         return ", else ".join(parts)
 
+    def _widen_overrides(self) -> None:
+        """An integer given for a double (``-p stop_distance:=1``) becomes the double it means
+        before the parameters are declared (:func:`ros_nodes.params.widened`)."""
+        given = getattr(self, "_parameter_overrides", None)  # rclpy's, all distros
+        if not isinstance(given, dict):
+            return
+        for name, p in list(given.items()):
+            w = widened(name, p.value)
+            if w is not None:
+                given[name] = Parameter(name, value=w)
+                self.get_logger().info(f"parameter {name}: {_shown(p.value)} read as {w}")
+
+    def _widen_sets(self, params: list[Parameter]) -> list[Parameter]:
+        """Before rclpy checks a run-time set: widen integers given for doubles, and name the
+        parameter of any other wrong type in the log (rclpy's refusal does not)."""
+        out = []
+        for p in params:
+            w = widened(p.name, p.value) if is_node_parameter(p.name) else None
+            if w is not None:
+                self.get_logger().info(f"parameter {p.name}: {_shown(p.value)} read as {w}")
+                p = Parameter(p.name, value=w)
+            elif p.name in PARAMS and p.type_ != Parameter.Type.NOT_SET:
+                want = Parameter.Type.from_parameter_value(PARAMS[p.name].default)
+                if p.type_ != want:
+                    self.get_logger().warning(
+                        f"parameter {p.name}: refused {_shown(p.value)!r}, a "
+                        f"{p.type_.name.lower()}: it takes a {want.name.lower()}"
+                    )
+            out.append(p)
+        return out
+
     def _declare_and_read(self) -> Settings:
+        self._widen_overrides()
         try:
             for spec in TABLE:
                 self.declare_parameter(spec.name, spec.default, descriptor(spec))
@@ -253,9 +320,23 @@ class InferenceNode(Node):
         if key != self._geometry_key or self._geometry is None:
             self._geometry_key = key
             raw = ScanGeometry.from_msg(msg)
+            self._check_laser(raw)
             fm = self._frame_mounting
             self._geometry = raw if fm is None else fm.mounting.geometry(raw, offset=fm.offset)
         return self._geometry
+
+    def _check_laser(self, raw: ScanGeometry) -> None:
+        """Warn, once per change, where the scans' laser differs from the model's training laser
+        (model.json ``laser``); a laser that reaches further is read as the training laser would
+        have seen the world (:meth:`aisra.artifact.TrainingLaser.onto`)."""
+        laser = self.policy.laser
+        text = "; ".join(laser.mismatches(raw)) if laser is not None else ""
+        if text != self.laser_warning:
+            self.laser_warning = text
+            if text:
+                self.get_logger().warning(
+                    f"the laser differs from the one the model was trained on: {text}"
+                )
 
     def _resolve_frame(self, frame_id: str) -> bool:
         """Switch to ``frame_id``'s mounting; False (stop) when it cannot be resolved."""
@@ -321,6 +402,25 @@ class InferenceNode(Node):
             self.prediction_pub.publish(
                 prediction_msg(decision, msg.header.stamp, self.policy.classes, self.sha256)
             )
+        if self.settings.markers_rate > 0.0 and self.markers_pub.get_subscription_count() > 0:
+            self._publish_markers(decision, msg)
+
+    def _publish_markers(self, decision: Decision, msg: LaserScan) -> None:
+        """``~/markers`` for this scan, at most ``markers_rate`` a second by scan stamp."""
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        rate = self.settings.markers_rate
+        if self._frame is None or not self._markers.due(stamp, rate):
+            return  # no frame resolved: no geometry in the base frame to draw in
+        try:  # after the command went out; a drawing never stops the node
+            shapes = safety_shapes(self.controller, decision)
+            base = self.settings.base_frame
+            markers = self._marker_maker.array(shapes, base, msg.header.stamp, stamp)
+            if markers is not None:  # else nothing changed: RViz shows them still
+                self.markers_pub.publish(markers)
+        except Exception as e:
+            self.get_logger().error(
+                f"~/markers failed: {type(e).__name__}: {e}", throttle_duration_sec=5.0
+            )
 
     def _publish_cmd(self, linear: float, angular: float, stamp: Time | None = None) -> None:
         if self.settings.use_stamped:
@@ -334,6 +434,10 @@ class InferenceNode(Node):
         twist.linear.x = linear
         twist.angular.z = angular
         self.cmd_pub.publish(msg)
+
+    def driving(self) -> bool:
+        """Whether the node's commands go out (so a zero is owed when it stops)."""
+        return self.enabled
 
     def publish_stop(self) -> Decision:
         """Publish a zero velocity (stamped now) and reset the controller."""
@@ -385,6 +489,8 @@ class InferenceNode(Node):
             level, message = DiagnosticStatus.WARN, "rejecting unusable scans"
         elif self.frames.warning:
             level, message = DiagnosticStatus.WARN, self.frames.warning
+        elif self.laser_warning:
+            level, message = DiagnosticStatus.WARN, f"laser differs: {self.laser_warning}"
         else:
             level, message = DiagnosticStatus.OK, "driving" if self.enabled else "disengaged"
         values = {
@@ -402,6 +508,7 @@ class InferenceNode(Node):
             "base_frame": self.settings.base_frame,
             "scan_frame": "" if self._frame is None else self._frame,
             "mounting_warning": self.frames.warning,
+            "laser_warning": self.laser_warning,
             "mounting": (
                 ""
                 if self._frame_mounting is None
@@ -491,6 +598,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     Exit 2 with one fatal log line on a bad start-up.
     """
+    return run_node(create_node, argv)
+
+
+def run_node(factory: Callable[[], InferenceNode], argv: Sequence[str] | None = None) -> int:
+    """:func:`main` for the node ``factory`` makes (this one, or the lifecycle node's)."""
     args = list(sys.argv if argv is None else argv)
     if wants_help(args):
         print(help_text(), end="")
@@ -504,7 +616,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, _interrupt)
     node: InferenceNode | None = None
     try:
-        node = create_node()
+        node = factory()
         executor = make_executor(node.settings.executor)
     except AisraError as e:
         rclpy.logging.get_logger(NODE_NAME).fatal(f"cannot start: {e}")
@@ -524,7 +636,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         node.get_logger().info("stopping: publishing a zero velocity")
     finally:
         # Publishing needs no executor: the zero goes out from here whichever one spun.
-        if rclpy.ok() and node.enabled:
+        if rclpy.ok() and node.driving():
             node.publish_stop()
             node.cmd_pub.wait_for_all_acked(Duration(seconds=0.5))
         executor.remove_node(node)

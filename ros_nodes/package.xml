@@ -17,8 +17,13 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
+  <!-- rviz2 only for the launch file's rviz:=true: not a dependency, so a headless robot needs
+       no GUI; install it where RViz runs (ros-<distro>-rviz2). -->
   <exec_depend>python3-numpy</exec_depend>
   <!-- onnxruntime has no rosdep key on every platform: install it with pip (on a Jetson,
        NVIDIA's onnxruntime-gpu wheel for its JetPack). -->

@@ -77,6 +77,29 @@ def is_node_parameter(name: str) -> bool:
     return name in PARAMS or name.startswith(VELOCITY_PREFIX)
 
 
+def widened(name: str, value: Any) -> float | list[float] | None:
+    """An integer given for a double parameter, as the double it means (``1`` → ``1.0``; an
+    integer array for ``velocities.<class>``); None when ``value`` needs no widening.
+
+    rclpy refuses an integer for a double outright, without naming the parameter, although the
+    person's meaning is not in doubt; the node widens it first and logs that it did.
+    """
+    spec = PARAMS.get(name)
+    if spec is not None:
+        wanted_double = isinstance(spec.default, float)
+        if wanted_double and isinstance(value, int) and not isinstance(value, bool):
+            return float(value)
+        return None
+    if name.startswith(VELOCITY_PREFIX) and not isinstance(value, str | bytes):
+        try:
+            items = list(value)
+        except TypeError:
+            return None
+        if items and all(isinstance(v, int) and not isinstance(v, bool) for v in items):
+            return [float(v) for v in items]
+    return None
+
+
 def live_parameters() -> list[str]:
     """The table's parameters that can change at run time (besides ``velocities.*``)."""
     return [p.name for p in TABLE if not p.read_only]
@@ -90,8 +113,9 @@ def help_text(program: str = "aisra-node") -> str:
         f"usage: {program} --ros-args -p model_dir:=DIR [--params-file FILE] [-p NAME:=VALUE ...]",
         "",
         "Serves an AISRA model: sensor_msgs/LaserScan on scan in, a velocity on cmd_vel out,",
-        "behind the safety monitor (docs/node.md). ROS applies the parameter sources in the",
-        "order given, the last one winning. Parameters (live ones change with ros2 param set):",
+        "behind the safety monitor (docs/reference/node.md). ROS applies the parameter sources",
+        "in the order given, the last one winning. Parameters (live ones change with",
+        "ros2 param set):",
         "",
     ]
     for f in schema():

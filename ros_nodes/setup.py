@@ -2,7 +2,8 @@
 
 On a robot: put the AISRA repository under ``~/ros2_ws/src/`` and ``colcon build
 --packages-select aisra_ros``. It installs the ``ros_nodes`` and ``aisra`` Python packages, the
-executable ``aisra_node`` (``ros2 run aisra_ros aisra_node``), the launch file and the config.
+executables ``aisra_node`` (``ros2 run aisra_ros aisra_node``) and ``aisra_lifecycle_node`` (the
+managed variant), the launch file, the config and the RViz config (``rviz/aisra.rviz``).
 On a desktop, ``pip install -e .`` at the repository root gives the same node as ``aisra-node``.
 """
 
@@ -18,6 +19,7 @@ DATA_FILES: list[tuple[str, list[str]]] = [
     (f"share/{PACKAGE}", ["package.xml"]),
     (f"share/{PACKAGE}/launch", ["launch/aisra.launch.py"]),
     (f"share/{PACKAGE}/config", ["config/aisra.yaml"]),
+    (f"share/{PACKAGE}/rviz", ["rviz/aisra.rviz"]),  # rviz:=true, or rviz2 -d
     # robot presets (README, "Pick your robot's preset"): params files to pass after aisra.yaml
     (
         f"share/{PACKAGE}/config/presets",
@@ -42,7 +44,12 @@ def main() -> None:
         maintainer="AISRA developers",
         description="ROS 2 node serving an AISRA ONNX driving policy",
         license="BSD-3-Clause",
-        entry_points={"console_scripts": ["aisra_node = ros_nodes.aisra_node:main"]},
+        entry_points={
+            "console_scripts": [
+                "aisra_node = ros_nodes.aisra_node:main",
+                "aisra_lifecycle_node = ros_nodes.lifecycle_node:main",
+            ]
+        },
     )
 
 

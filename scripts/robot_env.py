@@ -55,13 +55,16 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 LOCK_DIR = REPO / "lock"
 # The ROS packages the node imports (rclpy brings rcl_interfaces, builtin_interfaces,
-# rosgraph_msgs), and the DDS layer.
+# rosgraph_msgs), and the DDS layer. visualization-msgs: ~/markers (ros_nodes.markers);
+# lifecycle-msgs: the managed node's transitions (ros_nodes.lifecycle_node).
 ROS_PACKAGES = [
     "rclpy",
     "sensor-msgs",
     "geometry-msgs",
     "std-srvs",
     "diagnostic-msgs",
+    "visualization-msgs",
+    "lifecycle-msgs",
     "rmw-fastrtps-cpp",
 ]
 TEST_TOOLS = ["pytest>=8", "pytest-timeout>=2.2"]
@@ -90,6 +93,10 @@ ROBOT_TESTS = [
     "tests/ros_nodes/test_node_prediction.py",
     "tests/ros_nodes/test_node_packaging.py",
     "tests/ros_nodes/test_node_executor.py",
+    "tests/aisra/test_safety_geometry.py",
+    "tests/ros_nodes/test_node_markers.py",  # visualization_msgs
+    "tests/ros_nodes/test_node_lifecycle.py",  # lifecycle_msgs, rclpy.lifecycle
+    "tests/ros_nodes/test_node_launch_options.py",
 ]
 # What runs in the floor venv: the core's tests (no ROS there).
 FLOOR_TESTS = [t for t in ROBOT_TESTS if t.startswith("tests/aisra/")]

@@ -1,5 +1,5 @@
 """Beam dropouts: the simulated laser's invalid returns, drawn from a fitted sensor model
-(numpy only). Whole-laser outages in the closed loop are :mod:`sim.laser_outages`.
+(numpy only). Whole-laser outages in the closed loop are :mod:`studies.laser_outages`.
 
 The model (:class:`DropoutModel`: dead sectors, a latent field persistent in time and
 contiguous in bearing, spurious far returns) and the mask drawing (:func:`draw_masks`) live in

@@ -80,6 +80,16 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--ros", action="store_true", help="drive the model through the ROS 2 node")
     d.add_argument("--no-reference", action="store_true", help="skip scripted and baseline")
     d.add_argument(
+        "--snapshots",
+        type=int,
+        nargs="?",
+        const=4,
+        default=0,
+        metavar="N",
+        help="draw the safety layer's shapes (as ~/markers) at N moments of the model's drive "
+        "into the PNG (default N: 4)",
+    )
+    d.add_argument(
         "--stuck-seconds",
         type=float,
         default=30.0,
@@ -198,6 +208,10 @@ def cmd_drive(args: argparse.Namespace) -> int:
         raise AisraError("--stuck-seconds must be 0 (off) or positive")
     if args.ros and not args.model:
         raise AisraError("--ros needs --model")
+    if args.snapshots < 0:
+        raise AisraError(f"--snapshots must be 0 (off) or a count, got {args.snapshots}")
+    if args.snapshots and (not args.model or args.ros):
+        raise AisraError("--snapshots needs --model, driven here (not --ros)")
     world = get_world(args.world)
     config = _sim_config(args, stuck_seconds=args.stuck_seconds)
     settings = settings_from_args(args)
@@ -210,7 +224,10 @@ def cmd_drive(args: argparse.Namespace) -> int:
             ros_session = RosNodeDriver(args.model, settings)
             drivers.append(ros_session)
         else:
-            drivers.append(PolicyDriver(args.model, settings))
+            from sim.snapshots import SnapshotRecorder
+
+            recorder = SnapshotRecorder() if args.snapshots else None
+            drivers.append(PolicyDriver(args.model, settings, recorder))
     if not args.no_reference:
         drivers.extend(reference_drivers(args.seed))
     if not drivers:
@@ -239,8 +256,15 @@ def cmd_drive(args: argparse.Namespace) -> int:
         report["settings_changed"] = settings.changed()
         report["params_file"] = None if args.params_file is None else str(args.params_file)
         report["through"] = "ros2 node over DDS" if args.ros else "aisra.control.Controller"
+    snapshots = {}
+    if args.snapshots:
+        model = drivers[0]
+        assert isinstance(model, PolicyDriver) and model.recorder is not None
+        episode = next(ep for ep in episodes if ep.driver == model.name)
+        snapshots[model.name] = model.recorder.choose(episode, args.snapshots)
+        report["snapshots"] = [s.summary() for s in snapshots[model.name]]
     write_json(out / "drive.json", report)
-    plot_episodes(world, episodes, out / "trajectory.png")
+    plot_episodes(world, episodes, out / "trajectory.png", snapshots)
     print(score_table([ep.score() for ep in episodes]))
     print(f"wrote {out / 'drive.json'} and {out / 'trajectory.png'}")
     return 0

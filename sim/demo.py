@@ -4,7 +4,9 @@
 
 1. ``aisra-sim record``: the scripted driver drives the built-in ``room`` and ``house`` worlds and
    three random ``clutter`` worlds; real ROS bags record ``/scan``, ``/joy``, ``/cmd_vel``,
-   ``/odom``.
+   ``/odom``. The recordings take turns between the ``lds01`` laser profile (fitted to a real
+   LDS-01) and the ``clean`` one (``--laser-profile``): a model trained under either alone drives
+   well only under that one.
 2. ``aisra-extract bag``: the bags become ``dataset.csv`` + ``scaler.json`` (labels from ``/joy``).
 3. ``aisra-train``: the MLP is trained and exported as ``model.onnx`` + ``model.json``.
 4. Two DAgger rounds (``--dagger-rounds``): ``aisra-sim record --policy`` lets the latest model
@@ -39,6 +41,10 @@ from aisra.atomic import write_json
 DEFAULT_TRAIN_WORLDS = ("room", "house", "clutter:1", "clutter:2", "clutter:3")
 DEFAULT_DAGGER_WORLDS = ("room", "house", "clutter:4", "clutter:5")
 DEFAULT_TEST_WORLD = "corridor"
+# The lasers the demonstrations are recorded under, taking turns, and the training augmentation:
+# the measured best on the full suite under both lasers (docs/studies/2026-12-20-demo-laser.md).
+DEFAULT_LASER = "lds01,clean"
+DEFAULT_AUGMENT = "none"
 DEFAULT_SUITE_WORLDS = (
     "gen:rooms:easy:1",
     "gen:clutter:medium:1",
@@ -76,6 +82,18 @@ def build_parser() -> argparse.ArgumentParser:
         help="early stopping for aisra-train (0: train all --epochs, the study's setting, which "
         "the demo's figures use; the validation rows of a shuffled split are near copies of "
         "training rows, so they make a weak stopping signal)",
+    )
+    p.add_argument(
+        "--laser-profile",
+        default=DEFAULT_LASER,
+        help="the laser the demonstrations and DAgger rounds are recorded under: a built-in "
+        "profile name or a profile YAML ('plain': the simulator's plain model); several, "
+        "comma-separated, take turns from recording to recording",
+    )
+    p.add_argument(
+        "--augment",
+        default=DEFAULT_AUGMENT,
+        help="aisra-train's --augment (none, mirror, dropout, mirror,dropout)",
     )
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -128,13 +146,21 @@ def run_demo(args: argparse.Namespace) -> int:
     bags_dir = out / "bags"
     bags_dir.mkdir(parents=True, exist_ok=True)
     quiet = ["--quiet"] if args.quiet else []
+    lasers = _names(args.laser_profile) or ["plain"]
+
+    def laser(k: int) -> list[str]:
+        """The --laser-profile option of the k-th recording (the profiles take turns)."""
+        name = lasers[k % len(lasers)]
+        return [] if name == "plain" else ["--laser-profile", name]
+
+    augment = [] if args.augment == "none" else ["--augment", args.augment]
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     bags = []
     for k, world in enumerate(worlds):
         bag = bags_dir / f"{world.replace(':', '_')}.bag"
         argv = ["record", "--world", world, "--minutes", str(args.minutes)]
-        argv += ["--seed", str(args.seed + k), "-o", str(bag), *quiet]
+        argv += ["--seed", str(args.seed + k), "-o", str(bag), *laser(k), *quiet]
         _run(f"record {world}", sim, argv, timings)
         bags.append(str(bag))
     test_seed = str(args.seed + 100)
@@ -144,7 +170,7 @@ def run_demo(args: argparse.Namespace) -> int:
         _run(f"extract round {r}", extract, ["bag", *bags, "-o", str(dataset), *quiet], timings)
         argv = [str(dataset), "-o", str(model), "--epochs", str(args.epochs), "--seed", "0"]
         argv += ["--patience", str(args.patience)] if args.patience > 0 else ["--study"]
-        _run(f"train round {r}", train, [*argv, *quiet], timings)
+        _run(f"train round {r}", train, [*argv, *augment, *quiet], timings)
         if r == rounds:
             break
         if r == 0:
@@ -155,7 +181,7 @@ def run_demo(args: argparse.Namespace) -> int:
             bag = bags_dir / f"dagger{r + 1}_{world.replace(':', '_')}.bag"
             argv = ["record", "--world", world, "--minutes", str(args.dagger_minutes)]
             argv += ["--seed", str(args.seed + 50 * (r + 1) + k), "--policy", str(model)]
-            argv += ["--beta", str(args.beta), "-o", str(bag), *quiet]
+            argv += ["--beta", str(args.beta), "-o", str(bag), *laser(k), *quiet]
             _run(f"dagger {r + 1} {world}", sim, argv, timings)
             bags.append(str(bag))
     drive = out / "drive"
@@ -183,6 +209,8 @@ def run_demo(args: argparse.Namespace) -> int:
         "dagger_worlds": dagger_worlds if rounds else [],
         "dagger_rounds": rounds,
         "test_world": args.test_world,
+        "laser_profile": args.laser_profile,
+        "augment": args.augment,
         "demonstration_minutes_per_world": args.minutes,
         "drive_minutes": args.drive_minutes,
         "seconds": timings | {"total": total},

@@ -18,6 +18,7 @@ from sim.world import World
 
 if TYPE_CHECKING:
     from aisra.settings import Settings
+    from sim.snapshots import SnapshotRecorder
 
 
 class PolicyDriver:
@@ -25,17 +26,25 @@ class PolicyDriver:
 
     name = "model"
 
-    def __init__(self, model_dir: Path | str, settings: Settings | None = None) -> None:
+    def __init__(
+        self,
+        model_dir: Path | str,
+        settings: Settings | None = None,
+        recorder: SnapshotRecorder | None = None,
+    ) -> None:
         from aisra.control import Controller
         from aisra.policy import OnnxPolicy
 
         self.controller = Controller(OnnxPolicy(model_dir, intra_op_threads=1), settings)
+        self.recorder = recorder  # keeps the safety layer's shapes for --snapshots
 
     def reset(self) -> None:
         self.controller.reset()
 
     def decide(self, ranges: npt.NDArray[np.float32], geometry: ScanGeometry) -> Command:
         d = self.controller.step(ranges, geometry)
+        if self.recorder is not None:
+            self.recorder.on_decision(self.controller, d)
         name = d.class_name or d.reason
         if d.class_name and d.reason:
             name = f"{d.class_name}/{d.reason}"

@@ -69,6 +69,7 @@ class Event:
     y: float
     kind: str
     dark: bool = False  # a collision with a dark surface of the laser profile (beam_dropouts)
+    walker: bool = False  # a collision: the robot drove into a walker (not a wall)
 
 
 @dataclass
@@ -102,6 +103,11 @@ class Episode:
         return sum(e.kind == COLLISION and e.dark for e in self.events)
 
     @property
+    def walker_collisions(self) -> int:
+        """Collisions with a walker (the robot drove into one), a part of :attr:`collisions`."""
+        return sum(e.kind == COLLISION and e.walker for e in self.events)
+
+    @property
     def walker_hits(self) -> int:
         return sum(e.kind == WALKER_HIT for e in self.events)
 
@@ -117,6 +123,7 @@ class Episode:
             "elapsed_s": round(elapsed, 3),
             "collisions": self.collisions,
             "dark_collisions": self.dark_collisions,
+            "walker_collisions": self.walker_collisions,
             "stuck": self.interventions - self.collisions,
             "interventions": self.interventions,
             "walker_hits": self.walker_hits,
@@ -210,7 +217,7 @@ class Simulator:
                 observer.on_step(step, t, self.pose, linear, angular)
             new = integrate(self.pose, linear, angular, dt)
             kind = ""
-            dark = False
+            dark = walker = False
             if self.world.collides(new.x, new.y, cfg.robot.radius):
                 kind = COLLISION
                 dark = self.laser.dark_within(new.x, new.y, cfg.robot.radius)
@@ -219,6 +226,7 @@ class Simulator:
             ):
                 p = self.pose
                 kind = COLLISION if robot_drove_into(p.x, p.y, p.yaw, linear, met) else WALKER_HIT
+                walker = kind == COLLISION
             elif stuck_steps:
                 # Stuck: within stuck_distance of one point for stuck_seconds.
                 if math.hypot(new.x - checkpoint[0], new.y - checkpoint[1]) > cfg.stuck_distance:
@@ -226,7 +234,7 @@ class Simulator:
                 elif step - checkpoint[2] >= stuck_steps:
                     kind = STUCK
             if kind:
-                events.append(Event(t + dt, new.x, new.y, kind, dark))
+                events.append(Event(t + dt, new.x, new.y, kind, dark, walker))
                 self.put_down(t + dt)
                 driver.reset()
                 linear = angular = 0.0

@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import itertools
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from aisra.atomic import atomic_path
 from sim.engine import COLLISION, STUCK, Episode
 from sim.world import World
+
+if TYPE_CHECKING:
+    from sim.snapshots import Snapshot
 
 EVENT_STYLES: dict[str, dict[str, Any]] = {
     COLLISION: {"marker": "x", "color": "red", "ms": 7, "mew": 2},
@@ -17,8 +20,16 @@ EVENT_STYLES: dict[str, dict[str, Any]] = {
 }
 
 
-def plot_episodes(world: World, episodes: Sequence[Episode], out: Path | str) -> Path:
-    """Draw each episode's trajectory over ``world`` (one panel each) and write a PNG."""
+def plot_episodes(
+    world: World,
+    episodes: Sequence[Episode],
+    out: Path | str,
+    snapshots: Mapping[str, Sequence[Snapshot]] | None = None,
+) -> Path:
+    """Draw each episode's trajectory over ``world`` (one panel each) and write a PNG.
+
+    ``snapshots`` (driver name: moments, :mod:`sim.snapshots`) are numbered on that driver's
+    panel and zoomed into on a row of panels below."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -26,7 +37,17 @@ def plot_episodes(world: World, episodes: Sequence[Episode], out: Path | str) ->
 
     n = max(1, len(episodes))
     w, h = world.size
-    fig, axes = plt.subplots(1, n, figsize=(4.6 * n * max(1.0, w / h) ** 0.5, 4.8), squeeze=False)
+    width = 4.6 * n * max(1.0, w / h) ** 0.5
+    shown = {k: v for k, v in (snapshots or {}).items() if v}
+    if shown:
+        (driver, snaps), *_ = shown.items()
+        width = max(width, 2.4 * len(snaps))  # a zoomed panel each, side by side
+        fig = plt.figure(figsize=(width, 4.8 + 3.0))
+        grid = fig.add_gridspec(2, 1, height_ratios=[4.8, 3.0])
+        axes = grid[0].subgridspec(1, n).subplots(squeeze=False)
+        zoom = grid[1].subgridspec(1, len(snaps)).subplots(squeeze=False)[0]
+    else:
+        fig, axes = plt.subplots(1, n, figsize=(width, 4.8), squeeze=False)
     x0, x1, y0, y1 = world.extent
     for ax, ep in zip(axes[0], episodes, strict=False):
         ax.imshow(
@@ -65,6 +86,10 @@ def plot_episodes(world: World, episodes: Sequence[Episode], out: Path | str) ->
         ax.set_aspect("equal")
         if marked:
             ax.legend(loc="best", fontsize=7, framealpha=0.6)
+        if shown and ep.driver == driver:
+            from sim.snapshots import draw_snapshots
+
+            draw_snapshots(world, ax, list(zoom), snaps)
     fig.tight_layout()
     out = Path(out)
     with atomic_path(out) as tmp:

@@ -6,7 +6,7 @@ simulated scans), and fits the simulated laser's :class:`sim.beam_dropouts.Dropo
 (:func:`fit_model`). A profile file holds both: ``statistics`` (what was measured, for the
 record and for checking the fit) and ``model`` (what the simulator draws from). Built-in
 profiles live in ``sim/profiles/*.yaml`` and are named without the suffix (``lds01``,
-``clean``). docs/sim.md describes every statistic and how it is estimated.
+``clean``). docs/reference/simulator.md describes every statistic and how it is estimated.
 """
 
 from __future__ import annotations
@@ -638,7 +638,7 @@ def dump_profile(p: LaserProfile) -> str:
 
     head = (
         f"# AISRA laser profile {p.name!r}: `model` is what the simulator draws from, "
-        "`statistics` what was measured (docs/sim.md)\n"
+        "`statistics` what was measured (docs/reference/simulator.md)\n"
     )
     return head + yaml.safe_dump(
         profile_to_dict(p), sort_keys=False, default_flow_style=None, width=100

@@ -1,7 +1,7 @@
 """The settings of every desktop tool that drives a model, generated from the schema.
 
 One way for ``aisra-sim drive``, ``record --policy``, ``adapt``, ``suite``, ``aisra-bench`` and
-``benchmarks/collision_diag.py`` to take the controller's settings
+``studies/collision_diag.py`` to take the controller's settings
 (:class:`aisra.settings.Settings`):
 
 - one option per *live* setting of the schema (:func:`aisra.settings.live_settings`):
@@ -114,7 +114,8 @@ def add_settings_options(
     to ``parser``; return it."""
     g = parser.add_argument_group(
         "controller settings",
-        "the node's parameters (docs/node.md): a parameter file, then single settings on top",
+        "the node's parameters (docs/reference/parameters.md): a parameter file, then single "
+        "settings on top",
     )
     g.add_argument(
         "--params-file",
@@ -209,7 +210,7 @@ def read_params_file(path: Path | str) -> dict[str, Any]:
             if f is None:
                 raise AisraError(
                     f"{section}.{PARAMS}.{key}: {key!r} is not a parameter of the node "
-                    "(docs/node.md lists them)",
+                    "(docs/reference/node.md lists them)",
                     p,
                 )
             try:

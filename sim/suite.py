@@ -296,6 +296,7 @@ def run_episode(task: Task) -> dict[str, Any]:
         "interventions": s["interventions"],
         "collisions": s["collisions"],
         "dark_collisions": s["dark_collisions"],
+        "walker_collisions": s["walker_collisions"],
         "stuck": s["stuck"],
         "walker_hits": s["walker_hits"],
         "success": int(s["interventions"] == 0),

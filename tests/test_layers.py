@@ -3,7 +3,8 @@
 Every ``import`` and ``from … import`` in every module is parsed, including those inside
 functions and under ``TYPE_CHECKING`` (a lazy import is still an arrow), and checked against
 :data:`LAYERS`: which of the project's packages a package may import, and which third-party
-distributions. The standard library is always allowed.
+distributions. The standard library is always allowed. ``studies`` (the measurements behind the
+docs) may import anything, and no other package may import it.
 """
 
 from __future__ import annotations
@@ -15,7 +16,9 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-PROJECT = ("aisra", "ros_nodes", "data_tools", "training", "harness", "sim", "benchmarks")
+PRODUCT = ("aisra", "ros_nodes", "data_tools", "training", "harness", "sim", "benchmarks")
+PROJECT = (*PRODUCT, "studies")
+ANY_LIBRARY = None  # a package whose rule allows every installed library
 ROS = {
     "rclpy",
     "rcl_interfaces",
@@ -26,6 +29,8 @@ ROS = {
     "std_msgs",
     "diagnostic_msgs",
     "nav_msgs",
+    "visualization_msgs",  # ros_nodes/markers.py
+    "lifecycle_msgs",  # ros_nodes/lifecycle_node.py
     "rosgraph_msgs",
     "tf2_ros",  # optional (ROS from apt): ros_nodes/frames.py imports it lazily
 }
@@ -43,7 +48,7 @@ DESKTOP = {
 TRAINING_LIBS = {"torch", "onnx", "onnxscript", "joblib", "dask", "distributed", "matplotlib"}
 
 # package: (project packages it may import, third-party top-level modules it may import)
-LAYERS: dict[str, tuple[set[str], set[str]]] = {
+LAYERS: dict[str, tuple[set[str], set[str] | None]] = {
     "aisra": (set(), {"numpy", "onnxruntime"}),
     "ros_nodes": ({"aisra"}, {"numpy", "onnxruntime", "setuptools", "launch", "launch_ros"} | ROS),
     "data_tools": ({"aisra"}, DESKTOP),
@@ -56,7 +61,8 @@ LAYERS: dict[str, tuple[set[str], set[str]]] = {
         {"aisra", "ros_nodes", "data_tools", "training", "harness"},
         DESKTOP | {"PIL", "matplotlib", "joblib", "dask", "distributed"},
     ),
-    "benchmarks": (set(PROJECT) - {"benchmarks"}, DESKTOP | TRAINING_LIBS | ROS | {"psutil"}),
+    "benchmarks": (set(PRODUCT) - {"benchmarks"}, DESKTOP | TRAINING_LIBS | ROS | {"psutil"}),
+    "studies": (set(PRODUCT), ANY_LIBRARY),
 }
 # Within a package, modules that must stay lighter than the package's rule.
 NO_RCLPY = ("ros_nodes/params.py", "ros_nodes/interface.py", "ros_nodes/stats.py")
@@ -80,11 +86,13 @@ def modules_of(package: str) -> list[Path]:
 
 def violations(package: str) -> list[str]:
     own, third_party = LAYERS[package]
-    allowed = own | third_party | {package, "__future__"}
+    allowed = own | (third_party or set()) | {package, "__future__"}
     bad = []
     for path in modules_of(package):
         for line, top in imported_modules(path):
             if top in sys.stdlib_module_names or top in allowed:
+                continue
+            if third_party is ANY_LIBRARY and top not in PROJECT:
                 continue
             kind = "project package" if top in PROJECT else "library"
             bad.append(f"{path.relative_to(REPO)}:{line} imports {kind} {top!r}")
@@ -95,6 +103,19 @@ def violations(package: str) -> list[str]:
 def test_imports_point_down(package: str) -> None:
     assert modules_of(package), f"no modules found in {package}/"
     assert violations(package) == []
+
+
+@pytest.mark.parametrize("package", PRODUCT)
+def test_the_product_never_imports_studies(package: str) -> None:
+    """``studies`` is research: the product runs without it (the ``sim`` extra installs it)."""
+    assert "studies" not in LAYERS[package][0]
+    hits = [
+        f"{path.relative_to(REPO)}:{line}"
+        for path in modules_of(package)
+        for line, top in imported_modules(path)
+        if top == "studies"
+    ]
+    assert hits == [], f"{package} imports studies at {hits}"
 
 
 def test_every_project_package_has_a_rule() -> None:
@@ -126,6 +147,7 @@ def test_the_checker_sees_lazy_and_upward_imports(tmp_path: Path) -> None:
         "from typing import TYPE_CHECKING\n"
         "if TYPE_CHECKING:\n    import pandas\n"
         "def f():\n    from training.cli import main\n    return main\n"
+        "def g():\n    import studies.forward_eval\n"
     )
     tops = [top for _, top in imported_modules(src)]
-    assert "pandas" in tops and "training" in tops
+    assert "pandas" in tops and "training" in tops and "studies" in tops

@@ -2,9 +2,9 @@
 
 A model trained on the simulator's nearly clean scans reads a missing return as open space, and a
 real low-cost laser loses half its returns in contiguous, persistent sectors (issue 17,
-docs/sim.md "Laser profiles"). This augmentation adds, for every training row, ``copies`` copies
-whose returns are lost where masks drawn from a laser profile's sensor model say so
-(:func:`data_tools.masks.draw_masks`, the simulator's own implementation: dead sectors and the
+docs/reference/simulator.md "Laser profiles"). This augmentation adds, for every training row,
+``copies`` copies whose returns are lost where masks drawn from a laser profile's sensor model say
+so (:func:`data_tools.masks.draw_masks`, the simulator's own implementation: dead sectors and the
 latent field, contiguous in bearing and persistent from row to row). A lost return is replaced by
 what preprocessing gives an invalid return: the dataset's ``invalid_value`` (by default the
 scan's ``range_max``). Labels are unchanged. Only training rows are augmented (the test split is

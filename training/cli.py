@@ -71,7 +71,7 @@ def _common(p: argparse.ArgumentParser) -> None:
 
 
 def _temporal(p: argparse.ArgumentParser) -> None:
-    k = p.add_argument_group("model kind, memory and augmentation (docs/training.md)")
+    k = p.add_argument_group("model kind, memory and augmentation (docs/reference/training.md)")
     k.add_argument(
         "--model",
         choices=MODEL_KINDS,
@@ -167,7 +167,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Train the LiDAR MLP on an aisra-extract dataset, cross-validate it, "
         "grid-search it, and export the ONNX model artifact.",
         epilog="'aisra-train DATASET -o MODEL_DIR' is short for 'aisra-train train DATASET -o "
-        "MODEL_DIR'. See docs/training.md.",
+        "MODEL_DIR'. See docs/reference/training.md.",
     )
     sub = parser.add_subparsers(dest="command", required=True)
     t = add_command(

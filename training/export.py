@@ -190,6 +190,7 @@ def artifact_meta(
     training: dict[str, Any] | None = None,
     metrics: dict[str, Any] | None = None,
     dataset_sha256: str | None = None,
+    laser: dict[str, Any] | None = None,
     **fields: Any,
 ) -> ModelMeta:
     """``model.json`` for a freshly trained model (versions and time filled in; the SHA-256 is
@@ -205,6 +206,7 @@ def artifact_meta(
         training=training or {},
         metrics=metrics or {},
         dataset_sha256=dataset_sha256,
+        laser=laser,
         versions=software_versions(),
         created=dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
         **fields,
@@ -224,6 +226,7 @@ def export_artifact(
     metrics: dict[str, Any] | None = None,
     dataset_sha256: str | None = None,
     train_rows: npt.NDArray[np.float32] | None = None,
+    laser: dict[str, Any] | None = None,
 ) -> ModelMeta:
     """Write ``model.onnx`` and ``model.json`` to ``out_dir`` atomically and return the meta.
 
@@ -249,6 +252,7 @@ def export_artifact(
         training=training,
         metrics=metrics,
         dataset_sha256=dataset_sha256,
+        laser=laser,
     )
     return write_artifact(out_dir, data, meta)
 

@@ -133,6 +133,8 @@ def export_step_artifact(
     training: dict[str, Any] | None = None,
     metrics: dict[str, Any] | None = None,
     dataset_sha256: str | None = None,
+    velocities: dict[str, list[float]] | None = None,
+    laser: dict[str, Any] | None = None,
 ) -> ModelMeta:
     """Write the step graph and its ``model.json`` (kind, state shape, reset rules)."""
     graph, shape = step_graph(kind, estimator, scaler)
@@ -149,6 +151,8 @@ def export_step_artifact(
         training=training,
         metrics=metrics,
         dataset_sha256=dataset_sha256,
+        velocities=velocities,
+        laser=laser,
         kind=kind,
         state={
             "input": STATE_IN,

@@ -30,8 +30,10 @@ from sklearn.preprocessing import MinMaxScaler
 from aisra.artifact import MODEL_JSON, MODEL_ONNX
 from aisra.atomic import staging_dir, write_json, write_text
 from aisra.errors import AisraError
+from aisra.labels import DEFAULT_VELOCITIES
 from aisra.policy import OnnxPolicy
 from data_tools.dataset_format import SCALER_JSON
+from data_tools.recorded import recorded_laser, recorded_velocities
 from data_tools.scaler import scaler_from_dict, scaler_to_dict
 from training.augment_dropout import DropoutAugment, dropout_rows, invalid_fill
 from training.dataset import Dataset, require_train_test, validation_groups
@@ -151,6 +153,25 @@ def dataset_frame(report: dict[str, Any]) -> dict[str, Any] | None:
     return {k: frame[k] for k in keys if k in frame}
 
 
+def driven_velocities(ds: Dataset, classes: list[str]) -> dict[str, list[float]]:
+    """Each class's ``[linear, angular]`` as the person drove it (the dataset's median twist of
+    its train rows, :mod:`data_tools.recorded`); a class without one keeps the default."""
+    recorded = recorded_velocities(ds.report)
+    return {c: recorded[c] for c in classes if c in recorded}
+
+
+def velocity_report(classes: list[str], driven: dict[str, list[float]]) -> dict[str, Any]:
+    """The training report's ``velocities``: each class's command and where it came from."""
+    return {
+        c: {
+            "linear": driven.get(c, list(DEFAULT_VELOCITIES[c]))[0],
+            "angular": driven.get(c, list(DEFAULT_VELOCITIES[c]))[1],
+            "from": "recorded" if c in driven else "default",
+        }
+        for c in classes
+    }
+
+
 def train_and_export(
     ds: Dataset,
     out: Path | str,
@@ -223,6 +244,8 @@ def train_and_export(
             metrics=model_json_metrics(metrics),
             dataset_sha256=ds.sha256,
             train_rows=np.asarray(xtr[:4096], dtype=np.float32),
+            velocities=driven_velocities(ds, classes),
+            laser=recorded_laser(ds.report),
         )
         return parity_check(staging, pipe, scaler, xte)
 
@@ -279,6 +302,7 @@ def write_model_dir(
                 "test": ds.class_counts(ds.test),
             },
             "training": tparams,
+            "velocities": velocity_report(classes, driven_velocities(ds, classes)),
             "fit_seconds": round(fit_seconds, 3),
             "metrics": metrics,
             "baseline": baseline,
@@ -311,6 +335,23 @@ def validation_line(v: dict[str, Any] | None) -> str | None:
     return f"validate {v['rows']} rows: a stratified slice of the train rows"
 
 
+def velocity_line(report: dict[str, Any]) -> str | None:
+    """The summary's line of class commands, saying whether they are as driven or defaults."""
+    v = report.get("velocities")
+    if not v:
+        return None
+    cmds = ", ".join(f"{c} ({x['linear']:.3g}, {x['angular']:.3g})" for c, x in v.items())
+    froms = {x["from"] for x in v.values()}
+    where = (
+        "the median of the train rows' recorded commands"
+        if froms == {"recorded"}
+        else "the defaults: the labels carried no velocity"
+        if froms == {"default"}
+        else "recorded medians, defaults where a class had no twist"
+    )
+    return f"commands {cmds} (m/s, rad/s): {where}"
+
+
 def format_summary(report: dict[str, Any], out: Path | str) -> str:
     """The printed summary: the model beside the majority-class baseline, per-class scores."""
     t = report["training"]
@@ -326,6 +367,8 @@ def format_summary(report: dict[str, Any], out: Path | str) -> str:
         f"(best {t['best_epoch']}), seed {t['seed']}, {report['fit_seconds']:.1f} s",
     ]
     if line := validation_line(t.get("validation")):
+        lines.append(line)
+    if line := velocity_line(report):
         lines.append(line)
     lines += [
         "",

@@ -17,6 +17,7 @@ import numpy as np
 import numpy.typing as npt
 
 from aisra.errors import AisraError
+from data_tools.recorded import recorded_laser
 from data_tools.scaler import scaler_to_dict
 from training.augment_dropout import DropoutAugment, with_fill
 from training.dataset import Dataset, require_train_test
@@ -27,7 +28,9 @@ from training.temporal_export import export_step_artifact, sequence_parity
 from training.train import (
     check_out_dir,
     dataset_scaler,
+    driven_velocities,
     model_json_metrics,
+    velocity_line,
     write_model_dir,
 )
 
@@ -124,6 +127,8 @@ def train_and_export_temporal(
             training=tparams,
             metrics=model_json_metrics(metrics) | {f"{s}_sequence": v for s, v in sequence.items()},
             dataset_sha256=ds.sha256,
+            velocities=driven_velocities(ds, classes),
+            laser=recorded_laser(ds.report),
         )
         return sequence_parity(staging, pipe, kind, Xte)
 
@@ -186,6 +191,7 @@ def format_temporal_summary(report: dict[str, Any], out: Path | str) -> str:
         f"dataset  {d['path']}: {sum(d['train'].values())} train, {sum(d['test'].values())} test "
         f"rows, classes {', '.join(d['classes'])}",
         f"model    {model}",
+        *filter(None, [velocity_line(report)]),
         "",
         f"{'':28}{'accuracy':>10}{'macro-F1':>10}{'loss':>10}",
         f"{'model, test split':28}{m['test']['accuracy']:>10.4f}{m['test']['macro_f1']:>10.4f}"

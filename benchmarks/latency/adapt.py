@@ -1,5 +1,5 @@
-"""The cost of learning from corrections (docs/node.md, "Learning from corrections"), for the
-400-unit ESN (the reservoir state is the features) and the MLP (its last hidden layer):
+"""The cost of learning from corrections (docs/reference/node.md, "Learning from corrections"), for
+the 400-unit ESN (the reservoir state is the features) and the MLP (its last hidden layer):
 
 - ``rls_update_<name>``: :meth:`aisra.rls.RLS.update` alone (O(features²)), on features the model
   gave for the benchmark's scans, targets cycling through the classes (λ 0.999, α 1, no cap);

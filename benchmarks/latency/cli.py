@@ -13,10 +13,18 @@ from typing import Any
 from aisra.atomic import write_json, write_text
 from aisra.cli import common_options, positive_float, positive_int, run_cli
 from aisra.errors import AisraError
+from benchmarks.latency.markers import markers_goal, markers_line, run_markers_cpu
 from benchmarks.latency.models import build_default_model, torch_available
 from benchmarks.latency.per_scan import PerScanConfig, run_per_scan
 from benchmarks.latency.platform_info import platform_info
-from benchmarks.latency.report import REFERENCES, add_ratios, goals, markdown, text_table
+from benchmarks.latency.report import (
+    REFERENCES,
+    add_ratios,
+    controller_line,
+    goals,
+    markdown,
+    text_table,
+)
 from data_tools.progress import progress_bar
 from ros_nodes.params import EXECUTORS
 
@@ -136,8 +144,14 @@ def run(args: argparse.Namespace, argv: Sequence[str]) -> dict[str, Any]:
     add_ratios(per_scan["cases"])
     result["per_scan"] = per_scan
     print(text_table(per_scan["cases"]))
+    line = controller_line(per_scan["cases"])
+    if line:
+        print(line)
     for name, why in per_scan["skipped"].items():
         print(f"{name} skipped: {why}")
+    line = markers_line(per_scan["cases"])
+    if line:
+        print(line)
     if args.ros:
         from benchmarks.latency.end_to_end import E2EConfig, run_end_to_end
 
@@ -160,12 +174,30 @@ def run(args: argparse.Namespace, argv: Sequence[str]) -> dict[str, Any]:
             print(text_table(e2e["cases"]))
             for line in e2e.get("notes", []):
                 print(line)
+            from harness.synthetic import LDS01, room_ranges
+
+            m = e2e["markers_cpu"] = run_markers_cpu(
+                model_dir,
+                room_ranges(LDS01, 64, seed=args.seed),
+                args.ros_duration,
+                {"use_stamped": True, **({"providers": providers} if providers else {})},
+                quiet=args.quiet,
+            )
+            if "extra_share" in m:
+                print(
+                    f"~/markers at {m['rate_hz']:g} Hz: node CPU "
+                    f"{m['off']['cpu_us_per_scan']:.0f} µs/scan off, "
+                    f"{m['on']['cpu_us_per_scan']:.0f} µs/scan on "
+                    f"({100 * m['extra_share']:+.1f} %), {m['marker_messages']['on']} marker "
+                    f"messages for {m['scans']['on']} scans"
+                )
         else:
             print(f"end to end skipped: {e2e['skipped']}")
     else:
         e2e = {"skipped": "not asked for (run with --ros)"}
     result["end_to_end"] = e2e
     result["goals"] = goals(per_scan, e2e)
+    result["goals"]["markers_5hz_cpu_le_10pct"] = markers_goal(per_scan, e2e)
     if temporal:
         from benchmarks.latency.temporal import esn_goal
 

@@ -27,7 +27,8 @@ from harness.synthetic import FINE720, LDS01, as_message_ranges, room_ranges
 POOL = 256  # distinct scans cycled through
 PARITY_SCANS = 64
 PARITY_TOLERANCE = 1e-5  # max |Δ probability| between runtimes, float32
-# controller_step_clearance: the sweep of aisra.clearance on, at the travel docs/sim.md measures
+# controller_step_clearance: the sweep of aisra.clearance on, at the travel
+# docs/reference/simulator.md measures
 SWEEP = {"clearance_distance": 0.1}  # m
 
 
@@ -173,6 +174,14 @@ def run_per_scan(
         skipped["controller_step"] = skipped["controller_step_clearance"] = controller
     else:
         cases += controller
+        from benchmarks.latency.markers import CASE as MARKERS_CASE
+        from benchmarks.latency.markers import marker_cases
+
+        markers = marker_cases(one, scans360, cfg.settings)
+        if isinstance(markers, str):
+            skipped[MARKERS_CASE] = markers
+        else:
+            cases += markers
 
     if cfg.temporal_models:
         from benchmarks.latency.temporal import temporal_cases

@@ -14,6 +14,9 @@ GOAL_PIPELINE_P99_US = 50.0  # preprocessing + inference, this x86 machine
 GOAL_E2E_P99_US = 2000.0  # scan → cmd_vel through ROS 2, at 5 Hz and 200 Hz
 # The per-scan figure the goal is about: preprocessing + onnxruntime, one thread.
 PIPELINE_CASE = "pipeline_ort_1t"
+# The whole decision path with the shipped settings, and its cost goal against that (issue 23).
+CONTROLLER_CASE = "controller_step"
+GOAL_CONTROLLER_RATIO = 1.5  # Controller.step p50 at most this many times the pipeline's
 
 REFERENCES = {
     "scan_budget_ms": SCAN_BUDGET_MS,
@@ -21,6 +24,7 @@ REFERENCES = {
     "study_i7_ms_per_prediction": STUDY_I7_MS,
     "goal_pipeline_p99_us": GOAL_PIPELINE_P99_US,
     "goal_end_to_end_p99_us": GOAL_E2E_P99_US,
+    "goal_controller_p50_over_pipeline": GOAL_CONTROLLER_RATIO,
 }
 
 
@@ -61,6 +65,7 @@ def goals(per_scan: dict[str, Any] | None, e2e: dict[str, Any] | None) -> dict[s
         "measured_us": quiet["p99_us"] if quiet else None,
         "met": None if quiet is None else quiet["p99_us"] <= GOAL_PIPELINE_P99_US,
     }
+    out["controller_step_p50_le_1.5x_pipeline"] = controller_goal((per_scan or {}).get("cases", {}))
     for rate in ("5hz", "200hz"):
         s = (e2e or {}).get("cases", {}).get(f"e2e_{rate}")
         out[f"e2e_{rate}_p99_le_2ms"] = {
@@ -68,6 +73,33 @@ def goals(per_scan: dict[str, Any] | None, e2e: dict[str, Any] | None) -> dict[s
             "met": None if s is None else s["p99_us"] <= GOAL_E2E_P99_US,
         }
     return out
+
+
+def controller_goal(cases: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """``Controller.step``'s median (:data:`CONTROLLER_CASE`) against the bare policy step's
+    (:data:`PIPELINE_CASE`, preprocess + onnxruntime), both from the same interleaved run."""
+    pipe, ctrl = cases.get(PIPELINE_CASE), cases.get(CONTROLLER_CASE)
+    if pipe is None or ctrl is None:
+        return {"measured_ratio": None, "met": None}
+    ratio = ctrl["p50_us"] / pipe["p50_us"]
+    return {
+        "measured_ratio": ratio,
+        "controller_p50_us": ctrl["p50_us"],
+        "pipeline_p50_us": pipe["p50_us"],
+        "met": ratio <= GOAL_CONTROLLER_RATIO,
+    }
+
+
+def controller_line(cases: dict[str, dict[str, Any]]) -> str | None:
+    """One line with the two medians side by side and their ratio (None: not both measured)."""
+    g = controller_goal(cases)
+    if g["met"] is None:
+        return None
+    return (
+        f"{CONTROLLER_CASE} p50 {_fmt_us(g['controller_p50_us'])} µs vs {PIPELINE_CASE} p50 "
+        f"{_fmt_us(g['pipeline_p50_us'])} µs: {g['measured_ratio']:.2f}× (goal ≤ "
+        f"{GOAL_CONTROLLER_RATIO:g}×, {'met' if g['met'] else 'NOT met'})"
+    )
 
 
 def _fmt_us(x: float) -> str:
@@ -253,6 +285,7 @@ def markdown(result: dict[str, Any]) -> str:
             f"Side by side, p50 relative to {PIPELINE_CASE}: "
             + ", ".join(f"{k} {v:.2f}×" for k, v in per_scan["p50_relative_to_pipeline"].items()),
             "",
+            *([line, ""] if (line := controller_line(per_scan["cases"])) else []),
         ]
         for name, why in per_scan["skipped"].items():
             lines.append(f"- {name} skipped: {why}")

@@ -39,6 +39,8 @@
     clearance_memory: 0.4
     # rad/s; a blocked command that does not turn turns in place away from what blocks it (0: it stands)
     clearance_turn: 1.0
+    # s; time ahead the clearance check also looks at returns that move between scans (walkers), each where it will be (0: off)
+    approach_time: 0.0
     # m/s; |linear| is clamped to this
     max_linear: 0.22
     # rad/s; |angular| is clamped to this
@@ -70,6 +72,8 @@
     diagnostics_period: 1.0
     # rclpy executor: 'single' (SingleThreadedExecutor) or 'events' (rclpy.experimental.EventsExecutor: Jazzy's rclpy >= 7.1.4, Kilted) (read-only)
     executor: "single"
+    # Hz; ~/markers (visualization_msgs/MarkerArray for RViz: stop sector, swept footprint, remembered returns, rear sector, class) at most this often, by scan stamp, while subscribed (0: off)
+    markers_rate: 5.0
     # -- mounting
     # the robot's frame: model input and stop zone are in it (TF: base_frame -> scan frame) (read-only)
     base_frame: "base_link"
@@ -84,8 +88,8 @@
     # the laser is mounted upside down (its scan is mirrored) (read-only)
     # laser_upside_down: false  (without TF: overrides model.json)
     # -- ride-through
-    # a forward model of the laser (aisra.forward): ride through scan dropouts on predicted scans ('' = off: the watchdog alone) (read-only)
-    forward_model_dir: ""
+    # ride through scan dropouts on predicted scans: 'off' (the watchdog alone) or 'rigid' (the last scan moved by the commands sent; beams from model.json, range_max from the scans, the scan period measured from them) (read-only)
+    forward_model: "off"
     # s; at most this much driving on predicted scans per dropout, then stop (hard bound) (read-only)
     ride_through_horizon: 1.0
     # factor on both velocities while driving on predicted scans (read-only)

@@ -1,4 +1,4 @@
-# AISRA laser profile 'lds01': `model` is what the simulator draws from, `statistics` what was measured (docs/sim.md)
+# AISRA laser profile 'lds01': `model` is what the simulator draws from, `statistics` what was measured (docs/reference/simulator.md)
 format: aisra-laser-profile/1
 name: lds01
 description: "LDS-01-class laser (360\xB0 triangulation, 1\xB0 beams, ~5 Hz), fitted from the real Neato\

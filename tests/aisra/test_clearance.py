@@ -234,3 +234,35 @@ def test_it_costs_microseconds_per_scan() -> None:
     one()
     per_scan = min(timeit.repeat(one, number=200, repeat=3)) / 200
     assert per_scan < 1e-3
+
+
+def test_the_scalar_motion_is_the_vectorised_one_to_the_bit() -> None:
+    """The memory moves by :func:`aisra.clearance.motion_of` (Python floats, no numpy call);
+    it must be :func:`aisra.forward.motion_over` exactly, straight and turning."""
+    from aisra.clearance import motion_of
+    from aisra.forward import motion_over
+
+    rng = np.random.default_rng(2)
+    cases: list[tuple[float, ...]] = [(0.15, 0.0, 0.2), (0.0, 1.0, 0.2), (-0.1, 5e-10, 0.2)]
+    cases += [
+        tuple(float(x) for x in rng.uniform((-0.3, -3, 0.05), (0.3, 3, 0.5))) for _ in range(500)
+    ]
+    for v, w, period in cases:
+        expected = tuple(float(d) for d in motion_over(np.asarray(v), np.asarray(w), period))
+        assert motion_of(v, w, period) == expected, (v, w, period)
+
+
+def test_the_remembered_points_age_out_scan_by_scan() -> None:
+    """Three scans 0.2 s apart with 0.5 s of memory: the first scan's point is forgotten at
+    the fourth (0.6 s old), the others kept, moved by the commands sent."""
+    m = Clearance()
+    for k, beam in enumerate((0, 90, 270)):
+        scan = np.zeros(360, dtype=np.float32)
+        scan[beam] = 0.2
+        m.update(scan, G360, (0.1, 0.0), 0.2 * k, reach=0.5, memory=0.5)
+    assert len(m) == 3
+    m.update(np.zeros(360, dtype=np.float32), G360, (0.1, 0.0), 0.6, reach=0.5, memory=0.5)
+    x, y = m.points()
+    # the 90° point seen at 0.2 s, moved back 0.04 m; the 270° one seen at 0.4 s, 0.02 m
+    np.testing.assert_allclose(x, [-0.04, -0.02], atol=1e-6)
+    np.testing.assert_allclose(y, [0.2, -0.2], atol=1e-6)

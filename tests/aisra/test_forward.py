@@ -9,16 +9,14 @@ import numpy as np
 import pytest
 
 from aisra.control import STOP_ZONE, Controller
-from aisra.errors import ModelError
+from aisra.errors import AisraError
 from aisra.forward import (
     STOP,
-    CopyForward,
+    PeriodMeter,
     RideConfig,
     RideThrough,
     RigidForward,
-    load_forward,
     rigid_predict,
-    write_baseline_dir,
 )
 from aisra.policy import OnnxPolicy
 from aisra.scan import canonical_angles
@@ -77,17 +75,30 @@ def test_rigid_batch_equals_rows() -> None:
         np.testing.assert_array_equal(both[i], rigid_predict(rows[i], v, w, 0.2, RMAX))
 
 
-def test_baseline_dirs_load_and_the_policy_loader_refuses_them(tmp_path) -> None:
-    d = write_baseline_dir(tmp_path / "rigid", "forward_rigid", 360, 0.2, RMAX)
-    model = load_forward(d)
-    assert isinstance(model, RigidForward) and model.period == 0.2
-    with pytest.raises(ModelError, match="forward model of the laser"):
-        OnnxPolicy(d)
+def test_rigid_forward_steps_rigid_predict_and_takes_no_guessed_geometry() -> None:
+    model = RigidForward(360, 0.2, RMAX)
+    out = model.step(wall_ahead(1.0), 0.2, 0.0)
+    assert out.dtype == np.float32
+    np.testing.assert_allclose(out, rigid_predict(wall_ahead(1.0), 0.2, 0.0, 0.2, RMAX), atol=1e-6)
+    with pytest.raises(TypeError):
+        RigidForward()  # type: ignore[call-arg]
+    for bad in ((0, 0.2, RMAX), (360, 0.0, RMAX), (360, math.inf, RMAX), (360, 0.2, -1.0)):
+        with pytest.raises(AisraError, match="rigid forward model"):
+            RigidForward(*bad)
 
 
-def test_load_forward_refuses_a_policy(sector_model) -> None:
-    with pytest.raises(ModelError, match="not a forward model"):
-        load_forward(sector_model)
+def test_period_meter_is_the_median_of_the_first_gaps() -> None:
+    meter = PeriodMeter(gaps=5)
+    # 5 Hz with jitter, one late scan (a short dropout) and a clock that stood still once
+    times = [10.0, 10.21, 10.40, 10.40, 10.59, 11.50, 11.70]
+    got = [meter.add(t) for t in times]
+    assert got[:-1] == [None] * 6  # the repeated time is not a gap: 5 gaps only at the last
+    assert got[-1] == pytest.approx(0.2)  # median of 0.21, 0.19, 0.19, 0.91, 0.20
+    assert meter.add(12.5) == pytest.approx(0.2)  # once measured it stays
+    back = PeriodMeter(gaps=2)
+    assert [back.add(t) for t in (5.0, 1.0, 1.1, 1.2)] == [None, None, None, pytest.approx(0.1)]
+    with pytest.raises(ValueError):
+        PeriodMeter(gaps=0)
 
 
 # -- the ride-through, on a clock of our own -----------------------------------------------
@@ -133,7 +144,7 @@ def drive(ride: RideThrough, t0: float, t1: float, dt: float) -> list[tuple[floa
 @pytest.mark.parametrize("horizon", [0.0, 0.3, 1.0, 2.5])
 def test_ride_time_never_exceeds_the_horizon(policy: OnnxPolicy, horizon: float) -> None:
     ctl = Controller(policy)
-    ride = RideThrough(CopyForward(), ctl, RideConfig(horizon, 0.5))
+    ride = RideThrough(Scripted(forward_scene()), ctl, RideConfig(horizon, 0.5))
     ride.on_real(forward_scene(), 0.22, 0.0, now=0.0)
     actions = drive(ride, 0.0, 10.0, 0.01)
     blind = [(t, a) for t, a in actions if a != STOP]
@@ -182,7 +193,7 @@ def test_the_first_real_scan_ends_blind_driving(policy: OnnxPolicy) -> None:
 
 
 def test_without_a_real_scan_nothing_is_driven(policy: OnnxPolicy) -> None:
-    ride = RideThrough(CopyForward(), Controller(policy), RideConfig(1.0, 0.5))
+    ride = RideThrough(RigidForward(360, 0.2, RMAX), Controller(policy), RideConfig(1.0, 0.5))
     assert drive(ride, 0.0, 3.0, 0.05) == []
     assert not ride.holds_watchdog(1.0)
     ride.on_real(forward_scene(), 0.0, 0.0, now=0.0)

@@ -177,3 +177,23 @@ def test_controller_with_an_offset_measures_the_stop_distance_from_the_base(poli
     assert Controller(policy).step(r, m.geometry(G360)).reason == STOP_ZONE
     d = Controller(policy).step(r, base)
     assert d.reason == "" and d.nearest_front == pytest.approx(0.25, abs=1e-6)
+
+
+def test_an_offset_scan_with_nan_and_inf_returns_is_read_as_with_no_returns(policy: OnnxPolicy):
+    """NaN and ±inf are invalid returns like any other, on the offset (reprojecting) path too:
+    the same ranges as with those beams at 0.0 (the LDS-01's no-return), and the controller
+    decides, never raises."""
+    m = Mounting(x=-0.08)
+    base = m.geometry(G360, offset=True)
+    r = class_ranges("forward", m.geometry(G360), np.random.default_rng(3))
+    bad = r.copy()
+    bad[[10, 50, 200]] = np.nan
+    bad[[11, 300]] = np.inf
+    bad[12] = -np.inf
+    missing = r.copy()
+    missing[[10, 50, 200, 11, 300, 12]] = 0.0
+    got = preprocess_scan(bad, base)
+    np.testing.assert_array_equal(got.ranges, preprocess_scan(missing, base).ranges)
+    assert int(got.invalid) == int(preprocess_scan(missing, base).invalid)
+    d = Controller(policy).step(bad, base)
+    assert d.reason != "unusable_scan" and np.isfinite(d.linear)

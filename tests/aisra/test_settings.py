@@ -94,13 +94,13 @@ def test_unknown_names_and_bad_velocities_are_refused() -> None:
 def test_live_and_read_only() -> None:
     live = set(live_settings())
     assert {"stop_distance", "clearance_distance", "turn_hold", "rear_stop_distance"} <= live
-    assert not {"model_dir", "laser_yaw", "executor", "forward_model_dir"} & live
+    assert not {"model_dir", "laser_yaw", "executor", "forward_model"} & live
 
 
 def test_the_shipped_files_are_what_the_schema_gives() -> None:
-    """ros_nodes/config/aisra.yaml and docs/node.md's table (scripts/generate_settings.py)."""
+    """ros_nodes/config/aisra.yaml and docs/reference/parameters.md (generate_settings.py)."""
     assert (REPO / "ros_nodes" / "config" / "aisra.yaml").read_text() == params_yaml()
-    assert markdown_table() in (REPO / "docs" / "node.md").read_text()
+    assert markdown_table() in (REPO / "docs" / "reference" / "parameters.md").read_text()
     out = subprocess.run(
         [sys.executable, str(REPO / "scripts" / "generate_settings.py"), "--check"],
         capture_output=True,

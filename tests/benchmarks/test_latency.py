@@ -39,6 +39,7 @@ PER_SCAN_CASES = {
     "pipeline_torch",
     "controller_step",
     "controller_step_clearance",  # the same with the clearance sweep on
+    "controller_step_markers",  # the same and its ~/markers (benchmarks.latency.markers)
     # models with memory (benchmarks.latency.temporal), the state carried from scan to scan
     "controller_history",
     "controller_esn200",
@@ -334,6 +335,13 @@ def test_ros_end_to_end_short(default_run, tmp_path):
     assert (tmp_path / "profile_node.txt").read_text().count("_on_scan") >= 1
     assert e2e["notes"]
     assert result["goals"]["e2e_5hz_p99_le_2ms"]["measured_us"] == cases["e2e_5hz"]["p99_us"]
+    # ~/markers at 5 Hz: the node's CPU per scan with them off and on, side by side
+    markers = e2e["markers_cpu"]
+    assert markers["marker_messages"]["off"] == 0 < markers["marker_messages"]["on"]
+    assert markers["on"]["cpu_us_per_scan"] > 0 and markers["off"]["cpu_us_per_scan"] > 0
+    goal = result["goals"]["markers_5hz_cpu_le_10pct"]
+    assert goal["measured_share"] == markers["extra_share"]
+    assert goal["met"] == (markers["extra_share"] <= 0.10)
 
 
 @pytest.mark.ros

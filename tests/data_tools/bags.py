@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from aisra.labels import CLASS_NAMES, DEFAULT_VELOCITIES
+from aisra.scan import ScanGeometry
 from data_tools.bagwrite import BagWriter
 
 T0 = 1_700_000_000_000_000_000  # ns
@@ -56,11 +57,14 @@ def write_drive_bag(
     period: int = SCAN_PERIOD,
     receive_delay_ns: int = 0,
     label_receive_delay_ns: int = 0,
+    velocities: Mapping[str, tuple[float, float]] | None = None,
 ) -> DriveBag:
     """Scans every ``period``; after scan k one label message commanding ``classes[k % n]``.
 
-    Header stamps are the true times; receive times add the given delays.
+    Header stamps are the true times; receive times add the given delays. A twist or odometry
+    label drives each class at ``velocities[class]`` (default :data:`DEFAULT_VELOCITIES`).
     """
+    speeds = dict(DEFAULT_VELOCITIES) | dict(velocities or {})
     cycle = [classes[k % len(classes)] for k in range(n_scans)]
     stamps = []
     with BagWriter(path, fmt) as w:  # type: ignore[arg-type]
@@ -78,7 +82,7 @@ def write_drive_bag(
                 range_max=3.5,
             )
             tl = t + (offsets[k] if offsets is not None else label_offset_ns)
-            lin, ang = DEFAULT_VELOCITIES[cycle[k]]
+            lin, ang = speeds[cycle[k]]
             recv = tl + label_receive_delay_ns
             if label == "joy":
                 w.write_joy("/joy", recv, joy_axes(cycle[k]), [0] * 17, stamp_ns=tl)
@@ -91,3 +95,30 @@ def write_drive_bag(
                     "/odom", recv, x=0.0, y=0.0, yaw=0.0, linear=lin, angular=ang, stamp_ns=tl
                 )
     return DriveBag(path, cycle, stamps)
+
+
+def write_scan_bag(
+    path: Path,
+    ranges: np.ndarray,
+    geometry: ScanGeometry,
+    label: Callable[[BagWriter, int, int], None],
+    *,
+    t0: int = T0,
+    period: int = SCAN_PERIOD,
+) -> None:
+    """A ROS 1 bag of the scans ``ranges`` (one row each, ``geometry``'s, on ``/scan`` every
+    ``period`` from ``t0``); after scan k, ``label(writer, k, t)`` writes its label message."""
+    with BagWriter(path) as w:
+        for k, r in enumerate(ranges):
+            t = t0 + k * period
+            w.write_scan(
+                "/scan",
+                t,
+                r,
+                stamp_ns=t,
+                angle_min=geometry.angle_min,
+                angle_increment=geometry.angle_increment,
+                range_min=geometry.range_min,
+                range_max=geometry.range_max,
+            )
+            label(w, k, t)

@@ -49,6 +49,12 @@ def test_hokuyo_180_degrees_with_odometry_labels(tmp_path, capsys, real_bag):
     assert 0 < report["invalid_returns_per_scan"] < 512
     scans = pd.read_csv(out / "scans.csv")
     assert len(scans) == 826
+    # Each class's velocity as this person drove it: the median odometry twist of its train rows.
+    driven = report["velocities"]["classes"]
+    train = df[df["split"] == "train"]["label"].value_counts().to_dict()
+    assert {c: v["rows"] for c, v in driven.items()} == train
+    assert driven["forward"]["linear"] > 0.05 and driven["left"]["angular"] > 0.1
+    assert driven["right"]["angular"] < -0.1 and abs(driven["stop"]["linear"]) < 0.05
 
 
 def test_ydlidar_without_a_label_topic_is_a_clear_error(tmp_path, capsys, real_bag):

@@ -57,7 +57,7 @@ NEWER_THAN_310 = {
 }
 
 # Every rclpy API the node uses, the ROS 2 release that brought it (Humble is rclpy 3.3), and
-# how that was checked (December 2026, docs/node.md "The rclpy APIs the node uses"):
+# how that was checked (December 2026, docs/reference/node.md "The rclpy APIs the node uses"):
 #   CL  rclpy's CHANGELOG.rst (ros2/rclpy, as stored: the Jazzy branch's, 0.5.0 to 7.1.9; rclpy
 #       versions: Bouncy 0.5, Crystal 0.6, Dashing 0.7, Eloquent 0.8, Foxy 0.9/1.0, Galactic
 #       1.1-1.9 (Rolling releases after Foxy), Humble 2.0-3.3 (Rolling releases after Galactic)),
@@ -82,6 +82,10 @@ RCLPY_APIS = {
     "rclpy.qos.qos_profile_sensor_data": "Ardent (<CL)",
     "rclpy.signals.SignalHandlerOptions": "Humble (CL 3.1.0, #830 Handle sigterm, #814)",
     "rclpy.time.Time": "Crystal (CL 0.6.0, #209)",
+    # the managed node (ros_nodes.lifecycle_node): rclpy's lifecycle module came with Humble
+    "rclpy.lifecycle.Node": "Humble (rclpy 3.x lifecycle module; not pinned to an entry)",
+    "rclpy.lifecycle.LifecycleState": "Humble (with rclpy.lifecycle.Node; not pinned)",
+    "rclpy.lifecycle.TransitionCallbackReturn": "Humble (with rclpy.lifecycle.Node; not pinned)",
     # Methods and properties on the node, its publishers, subscriptions, timers, loggers, clock
     "add_on_set_parameters_callback": "Foxy (CL 0.9.0, #457 multiple on-set callbacks)",
     "create_publisher": "Ardent (<CL)",
@@ -116,6 +120,15 @@ RCLPY_APIS = {
 NEWER_THAN_HUMBLE = {
     "rclpy.experimental.EventsExecutor": (
         "Jazzy (CL 7.1.4, #1435, backport of #1389) and Kilted: only for executor:=events"
+    ),
+}
+
+# Node methods newer than Humble that the node calls only under ``if hasattr(self, name)``, so
+# that on Humble it runs without the convenience they bring.
+GUARDED_METHODS = {
+    "add_pre_set_parameters_callback": (
+        "Iron or later (not pinned; Humble's Node has only add_on_set_parameters_callback): "
+        "widens an integer given for a double at run time; Humble refuses it as before"
     ),
 }
 
@@ -217,7 +230,7 @@ def rclpy_uses() -> set[str]:
 
 
 def test_every_rclpy_api_used_is_in_the_humble_table() -> None:
-    unknown = sorted(rclpy_uses() - set(RCLPY_APIS) - set(NEWER_THAN_HUMBLE))
+    unknown = sorted(rclpy_uses() - set(RCLPY_APIS) - set(NEWER_THAN_HUMBLE) - set(GUARDED_METHODS))
     assert unknown == [], (
         f"rclpy APIs not yet checked against Humble: {unknown}; add each to RCLPY_APIS with the "
         "release that brought it, if Humble (rclpy 3.3) has it"
@@ -260,3 +273,44 @@ def test_apis_newer_than_humble_are_imported_only_when_asked_for() -> None:
     for name in NEWER_THAN_HUMBLE:
         assert name in imports, f"{name} is listed but no longer imported: drop it"
         assert imports[name], f"{name} must be imported in a function under except ImportError"
+
+
+def _hasattr_guarded_calls(tree: ast.AST, name: str) -> list[bool]:
+    """Each call of ``.name(...)`` in ``tree``: whether it sits in ``if hasattr(..., "name")``."""
+    found: list[bool] = []
+
+    def visit(node: ast.AST, guarded: bool) -> None:
+        call = isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+        if call and node.func.attr == name:  # type: ignore[attr-defined]
+            found.append(guarded)
+        if isinstance(node, ast.If):
+            test = node.test
+            checks = (
+                isinstance(test, ast.Call)
+                and isinstance(test.func, ast.Name)
+                and test.func.id == "hasattr"
+                and len(test.args) == 2
+                and isinstance(test.args[1], ast.Constant)
+                and test.args[1].value == name
+            )
+            for stmt in node.body:
+                visit(stmt, guarded or checks)
+            for stmt in node.orelse:
+                visit(stmt, guarded)
+            return
+        for child in ast.iter_child_nodes(node):
+            visit(child, guarded)
+
+    visit(tree, False)
+    return found
+
+
+@pytest.mark.parametrize("name", GUARDED_METHODS)
+def test_methods_newer_than_humble_are_called_only_where_they_exist(name: str) -> None:
+    calls = [
+        guarded
+        for path in (REPO / "ros_nodes").glob("*.py")
+        for guarded in _hasattr_guarded_calls(ast.parse(path.read_text(encoding="utf-8")), name)
+    ]
+    assert calls, f"{name} is listed but no longer called: drop it"
+    assert all(calls), f"{name} must be called only under `if hasattr(node, {name!r})`"

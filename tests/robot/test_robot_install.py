@@ -90,6 +90,8 @@ ROBOT_LIBRARIES = {
     "std_srvs",
     "std_msgs",
     "diagnostic_msgs",
+    "visualization_msgs",
+    "lifecycle_msgs",
     "tf2_ros",  # optional (ros_nodes.frames imports it if present): apt's ROS has it, pip's not
 }
 NOT_FOR_THE_ROBOT = ("sim", "training", "data_tools", "harness", "benchmarks", "tests", "demo")
@@ -185,6 +187,7 @@ def test_install_tree_holds_the_node_and_nothing_else(install: Path) -> None:
         f"share/{PACKAGE}/package.xml": REPO / "ros_nodes" / "package.xml",
         f"share/{PACKAGE}/launch/aisra.launch.py": REPO / "ros_nodes/launch/aisra.launch.py",
         f"share/{PACKAGE}/config/aisra.yaml": REPO / "ros_nodes/config/aisra.yaml",
+        f"share/{PACKAGE}/rviz/aisra.rviz": REPO / "ros_nodes/rviz/aisra.rviz",
         **{
             f"share/{PACKAGE}/config/presets/{p.name}": p
             for p in sorted((REPO / "ros_nodes/config/presets").glob("*.yaml"))
@@ -206,7 +209,8 @@ def test_install_tree_holds_the_node_and_nothing_else(install: Path) -> None:
         stem = {Path(part).stem for part in Path(f).parts}
         assert not stem & set(NOT_FOR_THE_ROBOT), f"{f} must not ship to the robot"
     # The rest is colcon's and ament's bookkeeping: environment hooks and package markers.
-    others = files - set(modules) - set(share) - {f"lib/{PACKAGE}/aisra_node"}
+    executables = {f"lib/{PACKAGE}/aisra_node", f"lib/{PACKAGE}/aisra_lifecycle_node"}
+    others = files - set(modules) - set(share) - executables
     for f in others:
         assert (
             f.startswith((f"share/{PACKAGE}/hook/", f"share/{PACKAGE}/package."))
@@ -287,6 +291,7 @@ def _launch_stand_ins() -> dict[str, object]:
     classes = {
         "launch": ["LaunchDescription"],
         "launch.actions": ["DeclareLaunchArgument"],
+        "launch.conditions": ["IfCondition", "UnlessCondition"],
         "launch.substitutions": ["LaunchConfiguration"],
         "launch_ros": [],
         "launch_ros.actions": ["Node"],
@@ -325,8 +330,8 @@ def _documented_arguments(module: Any) -> list[str]:
 
 
 def _node_md_arguments() -> list[str]:
-    """The arguments docs/node.md says the launch file takes."""
-    text = (REPO / "docs" / "node.md").read_text(encoding="utf-8")
+    """The arguments docs/reference/node.md says the launch file takes."""
+    text = (REPO / "docs" / "reference" / "node.md").read_text(encoding="utf-8")
     rest = re.sub(r"\([^)]*\)", "", text.split("The launch file takes ", 1)[1])
     return re.findall(r"`(\w+)`", rest.split(".", 1)[0])
 
@@ -358,7 +363,9 @@ def test_the_installed_launch_file_starts_the_installed_executable(
     install: Path, installed_launch: tuple[Any, list[Any]]
 ) -> None:
     _, entities = installed_launch
-    (node,) = [e for e in entities if type(e).__name__ == "Node"]
+    (node,) = [
+        e for e in entities if type(e).__name__ == "Node" and e.kwargs["executable"] == "aisra_node"
+    ]
 
     def conf(e: Any) -> str:
         assert type(e).__name__ == "LaunchConfiguration", e

@@ -9,8 +9,6 @@ torch-free sector model with such a record added to its ``model.json``.
 
 from __future__ import annotations
 
-import json
-import shutil
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -18,7 +16,7 @@ import numpy as np
 import pytest
 
 from aisra.mounting import Mounting
-from harness.sector_model import FIXTURE
+from harness.sector_model import fixture_with
 from harness.synthetic import canonical_geometry, class_ranges
 
 pytest.importorskip("rclpy")
@@ -35,18 +33,15 @@ TIMEOUT = 10.0
 
 @pytest.fixture(scope="module")
 def model(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("tb4") / "model"
-    shutil.copytree(FIXTURE, out)
-    meta = json.loads((out / "model.json").read_text())
-    meta.setdefault("training", {})["frame"] = {
+    frame = {
         "base_frame": "base_link",
         "reprojected": False,
         "mountings": [
             {"frame_id": "rplidar_link", "mounting": TB4.to_dict(), "source": "tf_static"}
         ],
     }
-    (out / "model.json").write_text(json.dumps(meta))
-    return out
+    out = tmp_path_factory.mktemp("tb4") / "model"
+    return fixture_with(out, lambda m: m.setdefault("training", {}).update(frame=frame))
 
 
 @pytest.fixture(scope="module")

@@ -28,19 +28,26 @@ def test_package_xml_names_an_ament_python_package() -> None:
 
 def test_launch_file_runs_this_package_executable() -> None:
     tree = ast.parse((PKG / "launch" / "aisra.launch.py").read_text())
-    calls = {
-        kw.arg: kw.value.value
+    nodes = [
+        {kw.arg: kw.value.value for kw in node.keywords if isinstance(kw.value, ast.Constant)}
         for node in ast.walk(tree)
         if isinstance(node, ast.Call) and getattr(node.func, "id", "") == "Node"
-        for kw in node.keywords
-        if isinstance(kw.value, ast.Constant)
+    ]
+    ours = [n for n in nodes if n.get("package") == PACKAGE]
+    # one Node for both executables (the plain one, or the lifecycle one: launch argument)
+    assert ours == [{"package": PACKAGE, "name": "aisra_inference", "output": "screen"}]
+    executables = {
+        e.value
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Tuple)
+        for e in node.elts
+        if isinstance(e, ast.Constant) and str(e.value).startswith("aisra_")
     }
-    assert calls == {
-        "package": PACKAGE,
-        "executable": "aisra_node",
-        "name": "aisra_inference",
-        "output": "screen",
-    }
+    assert executables == {"aisra_node", "aisra_lifecycle_node"}
+    # and RViz (rviz:=true)
+    assert [n for n in nodes if n.get("package") != PACKAGE] == [
+        {"package": "rviz2", "executable": "rviz2", "name": "rviz2"}
+    ]
     names = {f.name for f in tree.body if isinstance(f, ast.FunctionDef)}
     assert "generate_launch_description" in names
 
@@ -98,6 +105,8 @@ def test_launch_description_declares_the_documented_arguments() -> None:
         "cmd_vel_topic",
         "namespace",
         "use_sim_time",
+        "rviz",
+        "lifecycle",
     }
     # share/aisra_ros/launch/ → share/aisra_ros/config/aisra.yaml, as installed (and here).
     assert Path(args["params_file"]) == PKG / "config" / "aisra.yaml"

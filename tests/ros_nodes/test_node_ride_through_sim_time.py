@@ -1,8 +1,8 @@
-"""With ``use_sim_time`` the ride-through measures ride_through_horizon in ROS time (``/clock``),
-the clock of the scans: while simulated time stands still it neither drives blind nor stops,
-however much wall time passes; as /clock advances it drives on predicted scans for at most
-``ride_through_horizon`` simulated seconds, then stops. Commands are TwistStamped, stamped in
-ROS time."""
+"""With ``use_sim_time`` the ride-through (``forward_model: rigid``) measures the scan period and
+ride_through_horizon in ROS time (``/clock``), the clock of the scans: while simulated time
+stands still it neither drives blind nor stops, however much wall time passes; as /clock advances
+it drives on predicted scans for at most ``ride_through_horizon`` simulated seconds, then stops.
+Commands are TwistStamped, stamped in ROS time."""
 
 from __future__ import annotations
 
@@ -12,8 +12,6 @@ from pathlib import Path
 
 import pytest
 
-from aisra.forward import write_baseline_dir
-from aisra.policy import OnnxPolicy
 from harness.synthetic import canonical_geometry, class_ranges
 
 pytest.importorskip("rclpy")
@@ -21,10 +19,11 @@ pytestmark = pytest.mark.ros
 
 from harness.client import ScanClient  # noqa: E402
 from harness.process import NodeProcess  # noqa: E402
+from ros_nodes.ride_through import PERIOD_GAPS  # noqa: E402
 
 G = canonical_geometry(360)
 TIMEOUT = 10.0
-PERIOD = 0.2  # s of ROS time, the forward model's
+PERIOD = 0.2  # s of ROS time between the scans sent: the period the node measures
 HORIZON = 1.0
 SCALE = 0.5
 MS = 1_000_000  # ns
@@ -35,15 +34,11 @@ STEP = 50 * MS  # /clock advances this much per step
 def node(
     synthetic_model: Path, config_yaml: Path, tmp_path_factory: pytest.TempPathFactory
 ) -> Iterator[NodeProcess]:
-    beams = OnnxPolicy(synthetic_model).meta.beams
-    fwd = write_baseline_dir(
-        tmp_path_factory.mktemp("fwd") / "rigid", "forward_rigid", beams, PERIOD, 3.5
-    )
     params = {
         "model_dir": synthetic_model,
         "use_sim_time": True,
         "use_stamped": True,
-        "forward_model_dir": str(fwd),
+        "forward_model": "rigid",
         "ride_through_horizon": HORIZON,
         "ride_through_speed_scale": SCALE,
     }
@@ -69,9 +64,13 @@ def clock_for(client: ScanClient, sim_ns: int, wall_seconds: float) -> None:
 
 
 def test_ride_through_horizon_runs_on_simulated_time(node: NodeProcess, client: ScanClient) -> None:
-    t0 = 100 * MS
-    clock_for(client, t0, 0.2)
-    reply = client.request(class_ranges("forward", G), G, stamp_ns=t0, timeout=TIMEOUT)
+    # scans every PERIOD of simulated time (however long they take in wall time): the period
+    # the node measures, on its clock
+    for k in range(PERIOD_GAPS + 1):
+        t0 = (100 + 200 * k) * MS
+        clock_for(client, t0, 0.1)
+        reply = client.request(class_ranges("forward", G), G, stamp_ns=t0, timeout=TIMEOUT)
+    node.wait_for_line(r"ride-through on: forward model rigid, period 0\.2 s", TIMEOUT)
     real = reply.command.linear
     assert real > 0
     lines = len(node.lines)

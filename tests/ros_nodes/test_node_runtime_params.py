@@ -26,8 +26,9 @@ from harness.synthetic import canonical_geometry, class_ranges  # noqa: E402
 
 G360 = canonical_geometry(360)  # beam i points at i degrees, 0 straight ahead
 TIMEOUT = 10.0
-# Long, so that the watchdog never resets the vote window between a test's scans.
-SCAN_TIMEOUT = 60.0
+# Long, so that the watchdog never resets the vote window between a test's scans. An integer
+# for a double parameter: the node reads it as the double it means.
+SCAN_TIMEOUT = 60
 
 
 @pytest.fixture(scope="module")
@@ -165,6 +166,31 @@ def test_refused_sets_say_why_and_change_nothing(
     assert (reply.prediction.class_name, reply.prediction.reason) == ("forward", "")
     assert (reply.command.linear, reply.command.angular) == velocity(synthetic_policy, "forward")
     assert node.count_lines("parameters set: .*(model_dir|max_linear|low_confidence)") == 0
+
+
+def test_an_integer_for_a_double_is_read_as_that_double(
+    node: NodeProcess, client: ScanClient
+) -> None:
+    # at start-up (the fixture gives scan_timeout:=60) and at run time
+    node.wait_for_line(r"parameter scan_timeout: 60 read as 60\.0", TIMEOUT)
+    assert client.get_parameters(["scan_timeout"]) == {"scan_timeout": 60.0}
+    with parameters(client, {"stop_distance": 1}):
+        assert client.get_parameters(["stop_distance"]) == {"stop_distance": 1.0}
+        node.wait_for_line(r"parameter stop_distance: 1 read as 1\.0", TIMEOUT)
+        assert drive(client, forward_with({0: 0.8})).prediction.reason == STOP_ZONE
+    with parameters(client, {"velocities.left": [0, 1]}):
+        assert client.get_parameters(["velocities.left"]) == {"velocities.left": [0.0, 1.0]}
+
+
+def test_a_wrong_type_is_refused_and_the_log_names_the_parameter(
+    node: NodeProcess, client: ScanClient
+) -> None:
+    lines = len(node.lines)
+    [(ok, reason)] = client.set_parameters({"max_angular": "fast"})
+    assert not ok and "type" in reason.lower()
+    node.wait_for_line(
+        r"parameter max_angular: refused 'fast', a string: it takes a double", TIMEOUT, start=lines
+    )
 
 
 def test_every_read_only_parameter_is_refused(client: ScanClient) -> None:

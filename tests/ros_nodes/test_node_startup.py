@@ -55,7 +55,7 @@ CASES: dict[str, tuple[Callable[[Path], object], dict[str, object], str, str | N
     ),
     "corrupt-onnx": (corrupt_onnx, {}, "onnxruntime cannot load it", MODEL_ONNX),
     "bad-parameter": (lambda d: None, {"low_confidence": "drift"}, "low_confidence", None),
-    "wrong-type": (lambda d: None, {"stop_distance": 1}, "stop_distance", None),
+    "wrong-type": (lambda d: None, {"stop_distance": "near"}, "stop_distance", None),
     "out-of-range": (lambda d: None, {"min_confidence": 2.0}, "min_confidence out of range", None),
     "in-range-but-bad": (lambda d: None, {"scan_timeout": 0.0}, "scan_timeout must be", None),
     "unknown-provider": (

@@ -16,13 +16,19 @@ def test_demo_runs_the_whole_pipeline_on_an_unseen_world(tmp_path, capsys) -> No
     assert main([*argv, "--epochs", "3", "--quiet"]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["test_world"] == "corridor"
+    assert summary["laser_profile"] == "lds01,clean"  # the recordings take turns
+    printed = capsys.readouterr().out
+    printed_cmds = [line for line in printed.splitlines() if line.startswith("==")]
+    records = [line for line in printed_cmds if line.startswith("== record ")]
+    daggers = [line for line in printed_cmds if line.startswith("== dagger ")]
+    assert "--laser-profile lds01" in records[0] and "--laser-profile clean" in records[1]
+    assert "--laser-profile lds01" in daggers[0]
     assert set(summary["results"]) == {"model", "scripted", "baseline"}
     assert summary["results"]["model"]["elapsed_s"] == 18.0
     assert len(summary["files"]["bags"]) == 3  # two demonstrations, one DAgger round
     assert (out / "drive" / "trajectory.png").is_file()
     assert (out / "drive_round0" / "drive.json").is_file()
     assert (out / "model_round1" / "model.onnx").is_file()
-    printed = capsys.readouterr().out
     assert "closed-loop score in world 'corridor'" in printed
     # the short suite at the end: every driver, and the verdict printed
     assert summary["suite"]["worlds"] == ["gen:clutter:easy:1"]

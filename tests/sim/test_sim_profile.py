@@ -366,7 +366,7 @@ def test_fit_to_the_real_neato_recording(real_bag) -> None:  # type: ignore[no-u
     keep = Keep()
     sim.run(ScriptedDriver(seed=3), 120.0, observer=keep)
     got = scan_statistics([np.stack(keep.scans)], range_min=0.12, range_max=5.0)
-    # the tolerances stated in docs/sim.md
+    # the tolerances stated in docs/studies/2026-12-13-laser-profile-fit.md
     assert got["invalid_share"] == pytest.approx(real["invalid_share"], abs=0.04)
     assert got["persistence"] == pytest.approx(real["persistence"], abs=0.03)
     assert got["onset"] == pytest.approx(real["onset"], abs=0.03)

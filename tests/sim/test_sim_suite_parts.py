@@ -225,6 +225,11 @@ def test_driving_into_a_walker_is_the_robots_collision() -> None:
     # it drives 2.0 − 0.355 m at 0.15 m/s before the discs touch
     assert ep.events[0].t == pytest.approx((2.0 - 0.355) / 0.15, abs=0.021)
     assert ep.interventions >= 1 and ep.collisions >= 1
+    # counted apart from the walls: the first collision is the walker's, and the score says so
+    assert ep.events[0].walker and 1 <= ep.walker_collisions <= ep.collisions
+    assert ep.score()["walker_collisions"] == ep.walker_collisions
+    walls = sum(e.kind == COLLISION and not e.walker for e in ep.events)
+    assert walls == ep.collisions - ep.walker_collisions
 
 
 # --- the explorer ------------------------------------------------------------------------------

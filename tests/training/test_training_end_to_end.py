@@ -18,7 +18,8 @@ from training.cli import main as train_main
 from training.dataset import load_dataset
 
 extract_cli = pytest.importorskip("data_tools.cli")
-bagwrite = pytest.importorskip("data_tools.bagwrite")
+pytest.importorskip("data_tools.bagwrite")
+from tests.data_tools.bags import write_scan_bag  # noqa: E402
 
 T0 = 1_700_000_000_000_000_000
 PERIOD = 200_000_000  # 5 Hz
@@ -36,20 +37,14 @@ def test_bag_to_extract_to_train_to_onnx(
     ranges, labels = synthetic(300, 360, tuple(AXES), seed=4)
     ranges[:, 90] = 0.0  # the LDS-01's missing returns: the extractor replaces them
     bag = tmp_path / "drive.bag"
-    with bagwrite.BagWriter(bag) as w:
-        for k, (r, label) in enumerate(zip(ranges, labels, strict=True)):
-            t = T0 + k * PERIOD
-            w.write_scan(
-                "/scan",
-                t,
-                r,
-                stamp_ns=t,
-                angle_min=GEOMETRY.angle_min,
-                angle_increment=GEOMETRY.angle_increment,
-                range_min=GEOMETRY.range_min,
-                range_max=GEOMETRY.range_max,
-            )
-            w.write_joy("/joy", t + 30_000_000, AXES[label] + [0.0] * 4, [0] * 17)
+    write_scan_bag(
+        bag,
+        ranges,
+        GEOMETRY,
+        lambda w, k, t: w.write_joy("/joy", t + 30_000_000, AXES[labels[k]] + [0.0] * 4, [0] * 17),
+        t0=T0,
+        period=PERIOD,
+    )
     data = tmp_path / "data"
     assert extract_cli.main(["bag", str(bag), "-o", str(data), "--quiet"]) == 0
     model = tmp_path / "model"

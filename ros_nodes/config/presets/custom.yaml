@@ -1,6 +1,6 @@
 # Your robot: copy this file, fill in your base's limits and size, and pass it after the
 # shipped parameter file (the last file wins): --params-file aisra.yaml --params-file mine.yaml
-# `aisra-node --help` lists every parameter; docs/node.md explains them.
+# `aisra-node --help` lists every parameter; docs/reference/node.md explains them.
 /**:
   ros__parameters:
     max_linear: 0.2               # m/s: at most your base's safe top speed
