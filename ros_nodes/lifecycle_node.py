@@ -30,6 +30,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
+from rclpy.duration import Duration
 from rclpy.lifecycle import LifecycleState, TransitionCallbackReturn
 from rclpy.lifecycle import Node as LifecycleNode
 
@@ -140,6 +141,11 @@ class LifecycleInferenceNode(InferenceNode, LifecycleNode):
 
     def _cleanup(self) -> None:
         if self._configured is not None:
+            # a zero velocity just published (deactivate, shutdown) reaches its subscribers
+            # before the publisher goes with the rest
+            pub = getattr(self, "cmd_pub", None)
+            if pub is not None:
+                pub.wait_for_all_acked(Duration(seconds=0.5))
             self._configured.destroy()
         self._configured, self.configured = None, False
         for name in ("policy", "controller", "frames", "ride"):

@@ -154,19 +154,18 @@ def test_one_bad_bag_among_good_ones_writes_nothing(tmp_path, capsys):
 
 
 # Runs aisra-extract with the table writer wrapped so that, once the whole table is staged, the
-# run says so and waits (it would go on to write scaler.json and report.json and commit). It
-# waits in short sleeps, as a working run keeps running Python: the kernel may hand SIGINT to
-# one of the libraries' threads, and then only the main thread's next step sees it, not one
-# sleep of two minutes (a fresh clone's run once waited it out).
+# run says so and waits (it would go on to write scaler.json and report.json and commit). SIGINT
+# gets Python's own handler back first: a test run started in the background by a shell without
+# job control inherits SIGINT ignored, and so would this child.
 _PAUSED_RUN = """
-import sys, time
+import signal, sys, time
+signal.signal(signal.SIGINT, signal.default_int_handler)
 import data_tools.dataset_format as fmt
 real = fmt.write_table
 def staged_then_wait(parts, path, ext):
     real(parts, path, ext)
     print("staged", path, flush=True)
-    for _ in range(1200):
-        time.sleep(0.1)
+    time.sleep(120)
 fmt.write_table = staged_then_wait
 from data_tools.cli import main
 sys.exit(main(sys.argv[1:]))
