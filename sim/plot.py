@@ -20,6 +20,20 @@ EVENT_STYLES: dict[str, dict[str, Any]] = {
 }
 
 
+def draw_map(ax: Any, world: World) -> None:
+    """The world's occupancy grid, obstacles dark, in world metres (every figure's background)."""
+    x0, x1, y0, y1 = world.extent
+    ax.imshow(
+        world.occupied,
+        origin="lower",
+        extent=(x0, x1, y0, y1),
+        cmap="Greys",
+        vmin=0,
+        vmax=1.4,
+        interpolation="nearest",
+    )
+
+
 def plot_episodes(
     world: World,
     episodes: Sequence[Episode],
@@ -48,17 +62,8 @@ def plot_episodes(
         zoom = grid[1].subgridspec(1, len(snaps)).subplots(squeeze=False)[0]
     else:
         fig, axes = plt.subplots(1, n, figsize=(width, 4.8), squeeze=False)
-    x0, x1, y0, y1 = world.extent
     for ax, ep in zip(axes[0], episodes, strict=False):
-        ax.imshow(
-            world.occupied,
-            origin="lower",
-            extent=(x0, x1, y0, y1),
-            cmap="Greys",
-            vmin=0,
-            vmax=1.4,
-            interpolation="nearest",
-        )
+        draw_map(ax, world)
         bounds = [*ep.segments, len(ep.trajectory)]
         for k, (a, b) in enumerate(itertools.pairwise(bounds)):
             seg = ep.trajectory[a:b]

@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 from aisra.control import SAFETY_STAGES, Controller, Decision
 from aisra.safety_geometry import SafetyShapes, safety_shapes
+from sim.plot import draw_map
 
 if TYPE_CHECKING:
     from sim.engine import Episode
@@ -135,7 +136,6 @@ def draw_snapshots(
     world: World, main_ax: Any, axes: Sequence[Any], snapshots: Sequence[Snapshot]
 ) -> None:
     """Number the snapshots on the trajectory panel ``main_ax`` and zoom into each on ``axes``."""
-    x0, x1, y0, y1 = world.extent
     for k, snap in enumerate(snapshots, start=1):
         draw_shapes(main_ax, snap)
         main_ax.annotate(
@@ -147,15 +147,7 @@ def draw_snapshots(
             weight="bold",
         )
     for k, (ax, snap) in enumerate(zip(axes, snapshots, strict=False), start=1):
-        ax.imshow(
-            world.occupied,
-            origin="lower",
-            extent=(x0, x1, y0, y1),
-            cmap="Greys",
-            vmin=0,
-            vmax=1.4,
-            interpolation="nearest",
-        )
+        draw_map(ax, world)
         draw_shapes(ax, snap)
         ax.set_xlim(snap.x - ZOOM, snap.x + ZOOM)
         ax.set_ylim(snap.y - ZOOM, snap.y + ZOOM)

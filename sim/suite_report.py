@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from sim.drive import text_table
+from sim.plot import draw_map
 from sim.suite_stats import mean_ci, paired, pooled_ratio_ci, wilson
 
 if TYPE_CHECKING:
@@ -550,11 +551,9 @@ def plot_trajectories(
         len(shown), len(names), figsize=(2.3 * len(names), 2.0 * len(shown)), squeeze=False
     )
     for row, (i, world) in enumerate(shown):
-        x0, x1, y0, y1 = world.extent
         for col, n in enumerate(names):
             ax = axes[row, col]
-            ax.imshow(world.occupied, origin="lower", extent=(x0, x1, y0, y1), cmap="Greys",
-                      vmin=0, vmax=1.4, interpolation="nearest")  # fmt: skip
+            draw_map(ax, world)
             got = trajs.get((i, n))
             if got is not None:
                 xy, segments, events = got

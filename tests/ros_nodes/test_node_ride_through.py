@@ -190,23 +190,3 @@ def test_the_first_real_scan_ends_blind_driving(node: NodeProcess, client: ScanC
     client.spin(period * 0.7)
     assert not [c for c in client.commands if c.received_ns > t]
     drive_scans(client, 2)  # leave it driving
-
-
-def test_the_removed_forward_model_dir_is_one_fatal_line(
-    synthetic_model: Path, tmp_path: Path
-) -> None:
-    node = NodeProcess(
-        params={"model_dir": synthetic_model, "forward_model_dir": str(tmp_path)},
-        log_dir=tmp_path / "log",
-    )
-    node.start()
-    try:
-        code = node.wait_exit(30)
-    finally:
-        node.stop()
-    fatal = [line for line in node.lines if "FATAL" in line]
-    assert code == 2, node.output
-    assert len(fatal) == 1, node.output
-    assert "parameter forward_model_dir no longer exists" in fatal[0]
-    assert "forward_model: rigid" in fatal[0]
-    assert "Traceback" not in node.output

@@ -58,6 +58,13 @@ CASES: dict[str, tuple[Callable[[Path], object], dict[str, object], str, str | N
     "wrong-type": (lambda d: None, {"stop_distance": "near"}, "stop_distance", None),
     "out-of-range": (lambda d: None, {"min_confidence": 2.0}, "min_confidence out of range", None),
     "in-range-but-bad": (lambda d: None, {"scan_timeout": 0.0}, "scan_timeout must be", None),
+    "removed-parameter": (
+        lambda d: None,
+        {"forward_model_dir": "/nonexistent"},
+        "parameter forward_model_dir no longer exists: the node rides through with forward_model: "
+        "rigid",
+        None,
+    ),
     "unknown-provider": (
         lambda d: None,
         {"providers": ["NoSuchExecutionProvider"]},
