@@ -41,6 +41,9 @@ ARC_SEGMENTS = 10  # segments of a sector's arc
 SWEEP_SEGMENTS = 6  # segments along each side of the swept footprint and of each end cap
 DISC_SEGMENTS = 12  # segments of the standing robot's disc
 CACHED = 64  # polygons kept per kind (a policy's commands are a few table rows)
+# The label's confidence in steps of this: a display, and a label that changes only when the
+# confidence moves a step is resent less often (ros_nodes.markers sends what changed).
+CONFIDENCE_STEP = 0.05
 
 
 class SafetyShapes(NamedTuple):
@@ -130,19 +133,24 @@ def swept_footprint(linear: float, angular: float, distance: float, half_width: 
     return _frozen(np.vstack((left, front, right, back)))
 
 
+def _percent(p: float) -> str:
+    """``p`` as a percentage in :data:`CONFIDENCE_STEP` steps (``0.93`` → ``95%``)."""
+    return f"{math.floor(p / CONFIDENCE_STEP + 0.5) * CONFIDENCE_STEP:.0%}"
+
+
 def decision_label(decision: Decision) -> str:
-    """Two lines: what the source wanted (class and confidence, or a twist), then what went out
-    and the stage that changed it."""
+    """Two lines: what the source wanted (class and confidence in :data:`CONFIDENCE_STEP`
+    steps, or a twist), then what went out and the stage that changed it."""
     if not decision.probabilities.size:
         first = decision.reason or "no decision"
     elif decision.source != POLICY:
         first = f"{decision.source}"
         if decision.class_name:
-            first += f" (model: {decision.class_name} {decision.confidence:.0%})"
+            first += f" (model: {decision.class_name} {_percent(decision.confidence)})"
     elif decision.class_name:
-        first = f"{decision.class_name} {decision.confidence:.0%}"
+        first = f"{decision.class_name} {_percent(decision.confidence)}"
     else:
-        first = f"no class (top {decision.confidence:.0%})"
+        first = f"no class (top {_percent(decision.confidence)})"
     # + 0.0: a zero is shown as +0.00, never -0.00
     second = f"{decision.linear + 0.0:+.2f} m/s {decision.angular + 0.0:+.2f} rad/s"
     if decision.reason:
@@ -191,6 +199,7 @@ def safety_shapes(controller: Controller, decision: Decision) -> SafetyShapes:
 
 
 __all__ = [
+    "CONFIDENCE_STEP",
     "SafetyShapes",
     "decision_label",
     "disc_polygon",

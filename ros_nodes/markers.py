@@ -45,8 +45,8 @@ ORANGE = ColorRGBA(r=1.0, g=0.6, b=0.0, a=1.0)
 WHITE = ColorRGBA(r=1.0, g=1.0, b=1.0, a=1.0)
 
 
-REFRESH = 1.0  # s by stamp: every marker again at least this often (a late RViz, a lost one)
-LIFETIME = 3.0 * REFRESH  # s: a marker not renewed (the node stopped) goes after this
+REFRESH = 2.0  # s by stamp: every marker again at least this often (a late RViz, a lost one)
+LIFETIME = REFRESH + 1.0  # s: a marker not renewed (the node stopped) goes after this
 CACHED_OUTLINES = 128  # point lists kept (sectors, and the footprint of each command)
 
 

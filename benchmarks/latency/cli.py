@@ -13,7 +13,12 @@ from typing import Any
 from aisra.atomic import write_json, write_text
 from aisra.cli import common_options, positive_float, positive_int, run_cli
 from aisra.errors import AisraError
-from benchmarks.latency.markers import markers_goal, markers_line, run_markers_cpu
+from benchmarks.latency.markers import (
+    markers_cpu_lines,
+    markers_goal,
+    markers_line,
+    run_markers_cpu,
+)
 from benchmarks.latency.models import build_default_model, torch_available
 from benchmarks.latency.per_scan import PerScanConfig, run_per_scan
 from benchmarks.latency.platform_info import platform_info
@@ -183,14 +188,8 @@ def run(args: argparse.Namespace, argv: Sequence[str]) -> dict[str, Any]:
                 {"use_stamped": True, **({"providers": providers} if providers else {})},
                 quiet=args.quiet,
             )
-            if "extra_share" in m:
-                print(
-                    f"~/markers at {m['rate_hz']:g} Hz: node CPU "
-                    f"{m['off']['cpu_us_per_scan']:.0f} µs/scan off, "
-                    f"{m['on']['cpu_us_per_scan']:.0f} µs/scan on "
-                    f"({100 * m['extra_share']:+.1f} %), {m['marker_messages']['on']} marker "
-                    f"messages for {m['scans']['on']} scans"
-                )
+            for line in markers_cpu_lines(m):
+                print(line)
         else:
             print(f"end to end skipped: {e2e['skipped']}")
     else:

@@ -10,7 +10,10 @@ Two figures:
   schedstat) with ``markers_rate`` 0 and 5, a driver publishing scans at 5 Hz (the LDS-01's, so
   every scan gets its markers) and subscribed to ``~/markers``; the two run side by side in
   alternating rounds. The goal (issue 27): markers on cost at most :data:`GOAL_SHARE` of the
-  node's CPU per scan.
+  node's CPU per scan;
+- the floor under it (:mod:`benchmarks.latency.publish_floor`): what one more DDS message, the
+  smallest marker message there is, costs a process that publishes its command at 5 Hz, as a
+  share of the node's CPU per scan with markers off.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ import numpy.typing as npt
 
 from aisra.policy import OnnxPolicy
 from aisra.settings import Settings
+from benchmarks.latency.publish_floor import run_publish_floor
 from benchmarks.latency.sched import SchedTimes, sched_times
 from benchmarks.latency.sched import per_scan as sched_per_scan
 from benchmarks.latency.timing import Case
@@ -98,7 +102,7 @@ def run_markers_cpu(
 
     from benchmarks.latency.end_to_end import WARMUP_HZ, WARMUP_S, RatePublisher, _connect
     from harness.client import ScanClient
-    from harness.process import NodeProcess
+    from harness.process import NodeProcess, default_domain_id
     from ros_nodes.interface import NODE_NAME
 
     totals: dict[str, SchedTimes] = {}
@@ -146,7 +150,13 @@ def run_markers_cpu(
     on = sched_per_scan(zero, totals["on"], scans["on"])
     assert off is not None and on is not None
     share = on["cpu_us_per_scan"] / off["cpu_us_per_scan"] - 1.0
+    if not quiet:
+        print(f"markers: the floor, one message more at {RATE_HZ:g} Hz", file=sys.stderr)
+    floor = run_publish_floor(RATE_HZ, seconds, default_domain_id())
+    if "extra_us" in floor:
+        floor["share_of_node_off"] = floor["extra_us"] / off["cpu_us_per_scan"]
     return {
+        "floor": floor,
         "rate_hz": RATE_HZ,
         "rounds": ROUNDS,
         "scans": scans,
@@ -176,7 +186,30 @@ def markers_goal(per_scan: dict[str, Any], e2e: dict[str, Any]) -> dict[str, Any
         "off_cpu_us_per_scan": m["off"]["cpu_us_per_scan"],
         "on_cpu_us_per_scan": m["on"]["cpu_us_per_scan"],
         "met": m["extra_share"] <= GOAL_SHARE,
+        "floor_share": (m.get("floor") or {}).get("share_of_node_off"),
     }
+
+
+def markers_cpu_lines(m: dict[str, Any]) -> list[str]:
+    """What :func:`run_markers_cpu` measured, as lines for the bench's output."""
+    if "extra_share" not in m:
+        return [f"~/markers at {RATE_HZ:g} Hz skipped: {m.get('skipped')}"]
+    lines = [
+        f"~/markers at {m['rate_hz']:g} Hz: node CPU {m['off']['cpu_us_per_scan']:.0f} µs/scan "
+        f"off, {m['on']['cpu_us_per_scan']:.0f} µs/scan on ({100 * m['extra_share']:+.1f} %), "
+        f"{m['marker_messages']['on']} marker messages for {m['scans']['on']} scans"
+    ]
+    floor = m.get("floor") or {}
+    if "share_of_node_off" in floor:
+        lines.append(
+            f"~/markers floor: one short text marker published after the command at "
+            f"{floor['rate_hz']:g} Hz costs {floor['extra_us']:.0f} µs of its process's CPU "
+            f"per period ({floor['twist_us']:.0f} → {floor['twist_and_marker_us']:.0f} µs), "
+            f"{100 * floor['share_of_node_off']:.1f} % of the node's CPU per scan"
+        )
+    elif floor:
+        lines.append(f"~/markers floor skipped: {floor.get('skipped')}")
+    return lines
 
 
 __all__ = [
@@ -184,6 +217,7 @@ __all__ = [
     "GOAL_SHARE",
     "RATE_HZ",
     "marker_cases",
+    "markers_cpu_lines",
     "markers_goal",
     "markers_line",
     "run_markers_cpu",

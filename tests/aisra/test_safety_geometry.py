@@ -15,9 +15,10 @@ import numpy as np
 import numpy.typing as npt
 import pytest
 
-from aisra.control import Controller
+from aisra.control import Controller, Decision
 from aisra.policy import OnnxPolicy
 from aisra.safety_geometry import (
+    CONFIDENCE_STEP,
     SafetyShapes,
     decision_label,
     safety_shapes,
@@ -132,12 +133,23 @@ def test_the_rear_sector_marks_a_return_behind(policy: OnnxPolicy) -> None:
 def test_the_label_names_the_class_confidence_command_and_reason(policy: OnnxPolicy) -> None:
     d, shapes = step(policy, forward_scene(b45=0.15))
     first, second = shapes.label.split("\n")
-    assert first == f"forward {d.confidence:.0%}"
+    step_ = round(d.confidence / CONFIDENCE_STEP) * CONFIDENCE_STEP
+    assert first == f"forward {step_:.0%}"
     assert second == "+0.00 m/s +0.00 rad/s [clearance]"
     c = Controller(policy, SWEEP)
     teleop = c.step(forward_scene(), G360, command=(0.1, 0.5))
     assert decision_label(teleop).startswith("teleop (model: forward")
     assert decision_label(c.stop()).startswith("stopped")
+
+
+@pytest.mark.parametrize(
+    ("confidence", "shown"), [(0.93, "95%"), (0.97, "95%"), (0.98, "100%"), (0.51, "50%")]
+)
+def test_the_label_shows_the_confidence_in_steps(confidence: float, shown: str) -> None:
+    # a label that changes only when the confidence moves a step is resent less often
+    probabilities = np.array([confidence, 1.0 - confidence], dtype=np.float32)
+    d = Decision(0.15, 0.0, 0, "forward", probabilities, "", math.inf)
+    assert decision_label(d).split("\n")[0] == f"forward {shown}"
 
 
 def test_moved_shapes_are_rotated_then_translated(policy: OnnxPolicy) -> None:

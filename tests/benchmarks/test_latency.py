@@ -342,6 +342,11 @@ def test_ros_end_to_end_short(default_run, tmp_path):
     goal = result["goals"]["markers_5hz_cpu_le_10pct"]
     assert goal["measured_share"] == markers["extra_share"]
     assert goal["met"] == (markers["extra_share"] <= 0.10)
+    # the floor: one short marker message more, published after a command, in another process
+    floor = markers["floor"]
+    assert floor["twist_us"] > 0 and floor["twist_and_marker_us"] > 0
+    assert floor["extra_us"] == floor["twist_and_marker_us"] - floor["twist_us"]
+    assert goal["floor_share"] == floor["extra_us"] / markers["off"]["cpu_us_per_scan"]
 
 
 @pytest.mark.ros
