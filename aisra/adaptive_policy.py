@@ -26,6 +26,25 @@ Learning: RLS (:mod:`aisra.rls`) on the logits with targets ``T · one-hot``: ``
 readout temperature (the ESN: the same least squares as on the unscaled ridge readout with
 one-hot targets), else 1.
 
+Safeguards (each off at 0; the node's defaults are the measured best, docs/reference/node.md):
+
+- *rehearsal* (``replay``): the model's rehearsal buffer (:mod:`aisra.rehearsal`,
+  ``rehearsal.npz`` beside the model) is in the least squares from the start, its targets the
+  exported readout's logits (:meth:`aisra.rls.RLS.prime`: ``W`` stays, ``P`` shrinks along the
+  training scans' directions), and after each correction ``replay`` of its scans, in turn, are
+  fed to the RLS again, so the corrections do not overwrite what the model learnt;
+- *acceptance* (``accept_every``): every ``accept_every`` corrections the block is judged
+  against the readout before it: kept only if the block's corrections are better explained
+  (a lower squared error to their targets, what RLS fits) and the share of the rehearsal
+  buffer's scans that keep the exported class fell by at most ``tolerance`` over the block;
+  otherwise ``W`` and ``P`` are restored to before the block (undone).
+  :attr:`AdaptivePolicy.kept` and :attr:`AdaptivePolicy.undone` count the blocks.
+
+The drift (``adapt_drift``, capped by ``max_drift``) of a model with a rehearsal buffer is
+measured in its logits on the buffer's scans (:meth:`aisra.rls.RLS.measure_on`: the relative
+change of the outputs on the training scans, the same measure for an ESN's and an MLP's
+readout whatever the scale of their features and weights); without one, in the weights.
+
 A model without such a readout (a history model; an MLP exported before, whose graph has no
 features output) loads as a plain :class:`OnnxPolicy`; :func:`not_adaptable` says why.
 """
@@ -46,6 +65,7 @@ from aisra.artifact import MODEL_ONNX, ModelMeta, write_artifact
 from aisra.errors import ModelError
 from aisra.onnx_tensors import overridable, read_initializers, replace_initializers
 from aisra.policy import OnnxPolicy
+from aisra.rehearsal import Rehearsal, read_rehearsal, write_rehearsal
 from aisra.rls import RLS, Update
 
 ESN_READOUT = {"weights": "W_out", "bias": "b_out", "layout": "in_out"}
@@ -115,11 +135,19 @@ class AdaptivePolicy(OnnxPolicy):
         providers: Sequence[str] | None = None,
         intra_op_threads: int = 0,
         *,
-        forgetting: float = 0.999,
+        forgetting: float = 1.0,
         alpha: float = 1.0,
         max_drift: float = math.inf,
+        replay: int = 0,
+        accept_every: int = 0,
+        tolerance: float = 0.02,
     ) -> None:
         super().__init__(model_dir, providers, intra_op_threads)
+        if replay < 0 or accept_every < 0 or not (0.0 <= tolerance <= 1.0):
+            raise ValueError(
+                f"replay and accept_every must be >= 0 and tolerance in [0, 1], got {replay}, "
+                f"{accept_every}, {tolerance}"
+            )
         onnx_path = self.model_dir / MODEL_ONNX
         reason = not_adaptable(self.meta)
         info = readout_info(self.meta)
@@ -172,6 +200,61 @@ class AdaptivePolicy(OnnxPolicy):
         self._sync()
         self.corrections = dict.fromkeys(self.meta.classes, 0)
         self.adapted = False
+        self.rehearsal: Rehearsal | None = read_rehearsal(self.model_dir, units, n_classes)
+        self.replay = int(replay)
+        self.accept_every = int(accept_every)
+        self.tolerance = float(tolerance)
+        self.kept = self.undone = 0
+        self._reh_z: npt.NDArray[np.float64] | None = None
+        if self.rehearsal is not None:
+            r = self.rehearsal.features
+            self._reh_z = np.hstack([r, np.ones((len(r), 1))])
+            self._reh_target = self._reh_z @ self.rls.W0  # the exported readout's logits
+            self._reh_class = self._reh_target.argmax(axis=1)
+            self._reh_order = np.random.default_rng(0).permutation(len(r))
+            self.rls.measure_on(self._reh_z)  # the drift: in the logits on the training scans
+            if self.replay:
+                self.rls.prime(self._reh_z)
+        self._reh_next = 0
+        self._block: list[tuple[npt.NDArray[np.float64], int]] = []
+        self._checkpoint = self.rls.snapshot() if self.accept_every else None
+
+    def rehearsal_agreement(self, w: npt.NDArray[np.float64] | None = None) -> float | None:
+        """The share of the rehearsal scans whose class under the readout ``w`` (default: the
+        current one) is the exported readout's; None without a buffer."""
+        if self._reh_z is None:
+            return None
+        pred = (self._reh_z @ (self.rls.W if w is None else w)).argmax(axis=1)
+        return float((pred == self._reh_class).mean())
+
+    def _replay(self) -> None:
+        if self._reh_z is None:
+            return
+        for _ in range(self.replay):
+            i = int(self._reh_order[self._reh_next % len(self._reh_order)])
+            self._reh_next += 1
+            self.rls.update(self._reh_z[i], self._reh_target[i], replay=True)
+
+    def _judge(self) -> None:
+        """Keep the block of corrections, or undo it (see the module doc)."""
+        assert self._checkpoint is not None
+        z = np.stack([b[0] for b in self._block])
+        y = np.array([b[1] for b in self._block])
+        before, now = self._checkpoint[0], self.rls.W
+        target = np.zeros((len(y), len(self.meta.classes)))
+        target[np.arange(len(y)), y] = self.target
+        better = ((z @ now - target) ** 2).sum() < ((z @ before - target) ** 2).sum()
+        agree, was = self.rehearsal_agreement(), self.rehearsal_agreement(before)
+        if better and (agree is None or was is None or agree >= was - self.tolerance - 1e-12):
+            self.kept += 1
+            self._checkpoint = self.rls.snapshot()
+        else:
+            self.undone += 1
+            self.rls.restore(self._checkpoint)
+            for _, c in self._block:
+                self.corrections[self.meta.classes[c]] -= 1
+            self.adapted = bool(np.any(self.rls.W != self.rls.W0))
+        self._block.clear()
 
     def _build_adapted_session(self) -> None:
         """The same graph with the readout's initializers overridable: once adapted, the readout
@@ -255,17 +338,26 @@ class AdaptivePolicy(OnnxPolicy):
         target[class_index] = self.target
         result = self.rls.update(z, target)
         if result.accepted:
-            self._sync()
+            self._replay()
             self.adapted = True
             self.corrections[self.meta.classes[class_index]] += 1
+            if self.accept_every:
+                self._block.append((z, class_index))
+                if len(self._block) >= self.accept_every:
+                    self._judge()
+            self._sync()
         return result
 
     def revert(self) -> None:
         """The exported readout again (the graph's own probabilities)."""
         self.rls.revert()
+        if self._reh_z is not None and self.replay:
+            self.rls.prime(self._reh_z)
         self._sync()
         self.adapted = False
         self.corrections = dict.fromkeys(self.meta.classes, 0)
+        self._block.clear()
+        self._checkpoint = self.rls.snapshot() if self.accept_every else None
 
     def configure(self, forgetting: float, max_drift: float) -> None:
         self.rls.forgetting = float(forgetting)
@@ -287,6 +379,13 @@ class AdaptivePolicy(OnnxPolicy):
             "corrections": dict(self.corrections),
             "updates": self.rls.updates,
             "refused": self.rls.refused,
+            "replay": self.replay,
+            "replayed": self.rls.replayed,
+            "accept_every": self.accept_every,
+            "tolerance": self.tolerance,
+            "kept": self.kept,
+            "undone": self.undone,
+            "rehearsal_agreement": self.rehearsal_agreement(),
             "forgetting": self.rls.forgetting,
             "alpha": self.rls.alpha,
             "max_drift": self.rls.max_drift if math.isfinite(self.rls.max_drift) else None,
@@ -299,7 +398,27 @@ class AdaptivePolicy(OnnxPolicy):
             "adaptations": [*history, provenance],
         }
         meta = replace(self.meta, training=training, created=str(provenance["time"]))
-        return write_artifact(out_dir, self.adapted_onnx(), meta)
+        written = write_artifact(out_dir, self.adapted_onnx(), meta)
+        if self.rehearsal is not None:  # the same features: the adapted model adapts on with it
+            write_rehearsal(out_dir, self.rehearsal.features, self.rehearsal.labels)
+        return written
+
+    def features_of(self, rows: npt.NDArray[np.float32]) -> npt.NDArray[np.float64]:
+        """The readout's input (without the 1) for preprocessed scans ``rows`` ``[n, beams]``:
+        an MLP's hidden layer, in one batch; an ESN's state, the rows stepped in order from a
+        fresh state (one recording)."""
+        x = np.ascontiguousarray(rows, dtype=np.float32)
+        if self.state is None:
+            h = self.session.run(self._features_out, {self._input: x})[0]
+            return np.asarray(h, dtype=np.float64)
+        self.reset_state()
+        out = np.empty((len(x), self.rls.inputs - 1))
+        for i, row in enumerate(x):
+            self.step_proba(row)
+            z = self.features
+            out[i] = np.nan if z is None else z[:-1]
+        self.reset_state()
+        return out
 
 
 def class_of_command(
@@ -313,4 +432,10 @@ def class_of_command(
     return int(d.argmin())
 
 
-__all__ = ["AdaptivePolicy", "adaptable", "class_of_command", "not_adaptable", "readout_info"]
+__all__ = [
+    "AdaptivePolicy",
+    "adaptable",
+    "class_of_command",
+    "not_adaptable",
+    "readout_info",
+]

@@ -17,8 +17,14 @@ weighted, prior-anchored least squares
 a small α lets the first corrections move the readout a lot, a large one keeps it near ``W₀``;
 λ = 1 never forgets, λ < 1 remembers about ``1 / (1 − λ)`` samples.
 
-The drift cap: ``drift = ‖W − W₀‖_F / ‖W₀‖_F`` (absolute when ``W₀`` is zero). An update that
-would take the drift beyond ``max_drift`` is refused whole (``W`` and ``P`` stay) and reported.
+The drift cap: ``drift = ‖W − W₀‖_F / ‖W₀‖_F`` (absolute when ``W₀`` is zero), or, given
+sample rows ``R`` (:meth:`RLS.measure_on`), in the outputs: ``‖R (W − W₀)‖_F / ‖R W₀‖_F``, how
+far the readout's outputs on those rows moved, relative to their size, whatever the scale of
+the features and weights. An update that would take the drift beyond ``max_drift`` is refused
+whole (``W`` and ``P`` stay) and reported.
+A *replayed* sample (``update(..., replay=True)``: a rehearsal scan whose target is the exported
+readout's own output) is never capped and is counted in ``replayed``, not ``updates``.
+:meth:`RLS.snapshot` and :meth:`RLS.restore` keep and bring back ``(W, P)`` (an update undone).
 """
 
 from __future__ import annotations
@@ -65,23 +71,33 @@ class RLS:
         self.max_drift = float(max_drift)
         self.P = np.eye(w0.shape[0]) / self.alpha
         self._norm0 = float(np.linalg.norm(w0))
+        self._rows: F64 | None = None
         self.updates = 0
         self.refused = 0
+        self.replayed = 0
 
     @property
     def inputs(self) -> int:
         return int(self.W.shape[0])
 
+    def measure_on(self, rows: npt.ArrayLike) -> None:
+        """Measure the drift in the outputs on ``rows`` ``(n, inputs)`` from now on."""
+        r = np.asarray(rows, dtype=np.float64).reshape(-1, self.inputs)
+        self._rows = r
+        self._norm0 = float(np.linalg.norm(r @ self.W0))
+
     def drift_of(self, w: F64) -> float:
-        d = float(np.linalg.norm(w - self.W0))
+        dw = w - self.W0
+        d = float(np.linalg.norm(dw if self._rows is None else self._rows @ dw))
         return d / self._norm0 if self._norm0 > 0 else d
 
     @property
     def drift(self) -> float:
         return self.drift_of(self.W)
 
-    def update(self, z: npt.ArrayLike, target: npt.ArrayLike) -> Update:
-        """One sample; O(inputs²). Non-finite features or targets are refused."""
+    def update(self, z: npt.ArrayLike, target: npt.ArrayLike, *, replay: bool = False) -> Update:
+        """One sample; O(inputs²). Non-finite features or targets are refused; ``replay``: not
+        capped, counted in :attr:`replayed`."""
         zv = np.asarray(z, dtype=np.float64).reshape(-1)
         d = np.asarray(target, dtype=np.float64).reshape(-1)
         if zv.shape[0] != self.inputs or d.shape[0] != self.W.shape[1]:
@@ -98,7 +114,7 @@ class RLS:
         k = Pz / (lam + zv @ Pz)
         w_new = self.W + np.outer(k, err)
         drift = self.drift_of(w_new)
-        if drift > self.max_drift:
+        if drift > self.max_drift and not replay:
             self.refused += 1
             return Update(False, float(np.linalg.norm(err)), drift)
         # P ← (P − k (Pz)ᵀ) / λ  (P symmetric, so zᵀP = (Pz)ᵀ), in place; re-symmetrised every
@@ -108,10 +124,29 @@ class RLS:
         if lam != 1.0:
             P *= 1.0 / lam
         self.W = w_new
-        self.updates += 1
-        if self.updates % SYMMETRISE_EVERY == 0:
+        if replay:
+            self.replayed += 1
+        else:
+            self.updates += 1
+        if (self.updates + self.replayed) % SYMMETRISE_EVERY == 0:
             self.P = 0.5 * (P + P.T)
         return Update(True, float(np.linalg.norm(err)), drift)
+
+    def prime(self, rows: npt.ArrayLike) -> None:
+        """Samples the readout fits as it is (their targets its own outputs ``rows · W``): ``W``
+        stays, ``P ← (P⁻¹ + ZᵀZ)⁻¹``, the same as updating with each at λ = 1 (uncounted)."""
+        z = np.asarray(rows, dtype=np.float64).reshape(-1, self.inputs)
+        info = np.linalg.inv(self.P) + z.T @ z
+        p = np.linalg.inv(info)
+        self.P = 0.5 * (p + p.T)
+
+    def snapshot(self) -> tuple[F64, F64]:
+        """Copies of ``(W, P)``, for :meth:`restore`."""
+        return self.W.copy(), self.P.copy()
+
+    def restore(self, snap: tuple[F64, F64]) -> None:
+        """``(W, P)`` as :meth:`snapshot` kept them (the counters stay)."""
+        self.W, self.P = snap[0].copy(), snap[1].copy()
 
     def revert(self) -> None:
         """Back to the exported weights and ``P0`` (the counters stay)."""

@@ -365,7 +365,7 @@ class Settings:
         False, "learn the readout from the person's commands (RLS; ~/adapt)", group=ADAPT
     )
     adapt_forgetting: float = setting(
-        0.999,
+        1.0,
         "RLS forgetting factor λ; remembers about 1/(1-λ) corrections (1.0: never forgets)",
         low=0.0,
         high=1.0,
@@ -385,10 +385,32 @@ class Settings:
     )
     adapt_max_drift: float = setting(
         1.0,
-        "refuse updates taking |W - W_exported| / |W_exported| beyond this (.inf: no cap)",
+        "refuse updates taking the drift beyond this: |R(W - W_exported)| / |R W_exported| on the rehearsal scans R, else |W - W_exported| / |W_exported| (.inf: no cap)",
         low=0.0,
         low_open=True,
         infinite=True,
+        group=ADAPT,
+    )
+    adapt_replay: int = setting(
+        1,
+        "rehearsal scans (rehearsal.npz beside the model) replayed into RLS per correction, their targets the exported readout's (0: none)",
+        **RO,
+        low=0,
+        group=ADAPT,
+    )
+    adapt_accept_every: int = setting(
+        0,
+        "corrections per acceptance test: the block is undone unless it explains them better and keeps the rehearsal scans' classes within adapt_tolerance (0: keep every update)",
+        **RO,
+        low=0,
+        group=ADAPT,
+    )
+    adapt_tolerance: float = setting(
+        0.02,
+        "share of the rehearsal scans whose exported class one accepted block may change",
+        **RO,
+        low=0.0,
+        high=1.0,
         group=ADAPT,
     )
     adapt_save_dir: str = setting("", "where ~/save writes the adapted model ('' = <model_dir>-adapted-<UTC time>)", group=ADAPT)  # fmt: skip

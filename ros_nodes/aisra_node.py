@@ -106,6 +106,9 @@ class InferenceNode(Node):
                 forgetting=s.adapt_forgetting,
                 alpha=s.adapt_alpha,
                 max_drift=s.adapt_max_drift,
+                replay=s.adapt_replay,
+                accept_every=s.adapt_accept_every,
+                tolerance=s.adapt_tolerance,
             )
             if adaptable(read_meta(s.model_dir))
             else OnnxPolicy(s.model_dir, s.providers, s.intra_op_threads)

@@ -46,6 +46,11 @@ class Teleop:
         self.unavailable = "" if self.policy else not_adaptable(node.policy.meta) or "?"
         self.adapting = bool(s.adapt) and self.policy is not None
         self.learnable = learnable_classes(s.adapt_classes)
+        if self.policy is not None and self.policy.rehearsal is None and s.adapt_replay:
+            node.get_logger().warning(
+                f"{s.model_dir}: no rehearsal buffer (rehearsal.npz), so no rehearsal replay or "
+                "check; build one with aisra-train rehearsal DATASET --model MODEL_DIR"
+            )
         self._cmd: tuple[float, float] | None = None
         self._cmd_time = -math.inf
         self.teleop_scans = 0
@@ -181,6 +186,9 @@ class Teleop:
             out |= {
                 "adapt_updates": str(p.rls.updates),
                 "adapt_refused": str(p.rls.refused),
+                "adapt_kept": str(p.kept),
+                "adapt_undone": str(p.undone),
+                "adapt_rehearsal": str(len(p.rehearsal)) if p.rehearsal else "none",
                 "adapt_drift": f"{p.rls.drift:.4g}",
                 "adapt_corrections": ",".join(f"{k}:{v}" for k, v in p.corrections.items()),
                 "adapt_learn_ms": f"{self.learn_ns / 1e6:.3f}",

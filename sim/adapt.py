@@ -5,8 +5,10 @@ rule (:class:`TakeoverRule`: a human-gated DAgger, the model drives until the te
 the teacher drives until the situation is resolved). While the teacher drives, each scan is a
 correction for :class:`aisra.adaptive_policy.AdaptivePolicy` (RLS with forgetting, exactly the
 node's learner and parameters), unless adaptation is off. Reported: takeovers per simulated minute,
-with adaptation (for each λ) and without, and each adapted model's closed-loop score on the
-original world afterwards (what it forgot), next to the unadapted model's there.
+with adaptation (for each λ) and without, over the same minutes from the same start and seed
+(each adapted condition's ``paired`` figures: its takeovers against the unadapted run's), and
+each adapted model's closed-loop score on the original world afterwards (what it forgot), next
+to the unadapted model's there. :mod:`sim.adapt_compare` sums runs over deployments and seeds.
 """
 
 from __future__ import annotations
@@ -74,17 +76,27 @@ class GatedAdaptDriver:
         teacher: Driver,
         *,
         adapt: bool,
-        forgetting: float = 0.999,
+        forgetting: float = 1.0,
         alpha: float = 1.0,
         max_drift: float = math.inf,
         rule: TakeoverRule | None = None,
         period: float = 0.2,
         settings: Settings | None = None,
         yaw_error: float = 0.0,
+        replay: int = 0,
+        accept_every: int = 0,
+        tolerance: float = 0.02,
     ) -> None:
         self.yaw_error = float(yaw_error)
         self.policy = AdaptivePolicy(
-            model_dir, intra_op_threads=1, forgetting=forgetting, alpha=alpha, max_drift=max_drift
+            model_dir,
+            intra_op_threads=1,
+            forgetting=forgetting,
+            alpha=alpha,
+            max_drift=max_drift,
+            replay=replay,
+            accept_every=accept_every,
+            tolerance=tolerance,
         )
         self.controller = Controller(self.policy, settings)
         self.teacher = teacher
@@ -195,7 +207,7 @@ def run_adapt(
     original: World,
     *,
     minutes: float = 30.0,
-    lambdas: Sequence[float] = (1.0, 0.999, 0.995, 0.99),
+    lambdas: Sequence[float] = (1.0,),
     alpha: float = 1.0,
     max_drift: float = math.inf,
     teacher: str = "scripted",
@@ -206,12 +218,21 @@ def run_adapt(
     out_dir: Path | None = None,
     yaw_error: float = 0.0,
     settings: Settings | None = None,
+    replay: int | None = None,
+    accept_every: int | None = None,
+    tolerance: float | None = None,
 ) -> dict[str, Any]:
     """The study; the adapted models are saved under ``out_dir`` (else a temporary dir).
-    ``settings`` are the controller's, for every condition and score (the learner's are the
-    study's own: ``lambdas``, ``alpha``, ``max_drift``)."""
+    ``settings`` are the controller's, for every condition and score; the learner's are the
+    study's own (``lambdas``, ``alpha``, ``max_drift``) and the safeguards ``replay``,
+    ``accept_every``, ``tolerance`` (None: the node's defaults, :class:`Settings`)."""
     cfg = config or SimConfig()
     model_dir = Path(model_dir)
+    node = Settings()
+    n_replay = node.adapt_replay if replay is None else int(replay)
+    n_accept = node.adapt_accept_every if accept_every is None else int(accept_every)
+    tol = node.adapt_tolerance if tolerance is None else float(tolerance)
+    guards: dict[str, Any] = {"replay": n_replay, "accept_every": n_accept, "tolerance": tol}
     rows: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory() as tmp:
         base = out_dir or Path(tmp)
@@ -227,6 +248,9 @@ def run_adapt(
                 period=cfg.laser.period,
                 settings=settings,
                 yaw_error=yaw_error,
+                replay=n_replay,
+                accept_every=n_accept,
+                tolerance=tol,
             )
             ep = Simulator(world, cfg, seed=seed).run(driver, minutes * 60.0)
             per_min = driver.per_minute(minutes)
@@ -241,9 +265,16 @@ def run_adapt(
             if lam is not None:
                 saved = base / f"adapted_{lam:g}"
                 driver.policy.save(saved, {"simulated": True, "world": world.name})
+                pol = driver.policy
                 row |= {
-                    "updates": driver.policy.rls.updates,
-                    "drift": driver.policy.rls.drift,
+                    "updates": pol.rls.updates,
+                    "refused": pol.rls.refused,
+                    "replayed": pol.rls.replayed,
+                    "kept": pol.kept,
+                    "undone": pol.undone,
+                    "rehearsal_scans": 0 if pol.rehearsal is None else len(pol.rehearsal),
+                    "rehearsal_agreement": pol.rehearsal_agreement(),
+                    "drift": pol.rls.drift,
                     "corrections": dict(driver.policy.corrections),
                     "original_world_score": plain_score(
                         saved, original, original_minutes, seed, cfg, settings
@@ -251,17 +282,8 @@ def run_adapt(
                 }
             rows.append(row)
         before = plain_score(model_dir, original, original_minutes, seed, cfg, settings)
-    baseline = rows[0]["takeovers_per_minute"]
-    first_baseline = first_third(baseline)
-    for row in rows:
-        pm = row["takeovers_per_minute"]
-        row["first_third_per_minute"] = first_third(pm)
-        row["minutes_10_12_per_minute"] = minutes_10_12(pm)
     for row in rows[1:]:
-        at10 = row["minutes_10_12_per_minute"]
-        row["rate_vs_no_adaptation_after_10_min"] = (
-            None if first_baseline == 0 else at10 / first_baseline
-        )
+        row["paired"] = paired_run(rows[0], row, before)
     return {
         "model": str(model_dir),
         "world": world.name,
@@ -272,25 +294,43 @@ def run_adapt(
         "seed": seed,
         "alpha": alpha,
         "max_drift": None if math.isinf(max_drift) else max_drift,
+        **guards,
         "laser_yaw_unknown_to_the_model": yaw_error,
         "rule": asdict(rule or TakeoverRule()),
         "settings": (settings or Settings()).changed(),
-        "goal": "takeovers per minute at minutes 10-12 at most half the unadapted rate over the "
-        "first third; original-world autonomy within 5 points of the unadapted model's",
+        "goal": GOAL,
         "kind": read_meta(model_dir).kind,
         "original_world_score_unadapted": before,
         "conditions": rows,
     }
 
 
-def first_third(per_minute: Sequence[int]) -> float:
-    """Mean takeovers per minute over the first third of the deployment."""
-    return float(np.mean(per_minute[: max(1, len(per_minute) // 3)]))
+GOAL = (
+    "over deployments x seeds (aisra-sim adapt-compare): adapted takeovers at most 0.6x the "
+    "unadapted ones with the paired interval below 1; no deployment worse than unadapted beyond "
+    "its own noise; original-world autonomy within 2 points of the unadapted model's; turning "
+    "on the spot at most 1.5x unadapted"
+)
 
 
-def minutes_10_12(per_minute: Sequence[int]) -> float:
-    """Mean takeovers per minute over minutes 10–12 (the last three when shorter)."""
-    return float(np.mean(per_minute[9:12] if len(per_minute) >= 12 else per_minute[-3:]))
+def paired_run(
+    unadapted: dict[str, Any], adapted: dict[str, Any], original_unadapted: dict[str, Any]
+) -> dict[str, Any]:
+    """One run's paired figures: the adapted condition against the unadapted one over the same
+    minutes from the same start and seed."""
+    a, u = int(adapted["takeovers"]), int(unadapted["takeovers"])
+    ta = float(adapted["score"]["time_turning_in_place_s"])
+    tu = float(unadapted["score"]["time_turning_in_place_s"])
+    return {
+        "takeovers_adapted": a,
+        "takeovers_unadapted": u,
+        "takeovers_difference": a - u,
+        "takeovers_ratio": None if u == 0 else a / u,
+        "turning_in_place_s_adapted": ta,
+        "turning_in_place_s_unadapted": tu,
+        "original_autonomy_difference": float(adapted["original_world_score"]["autonomy_pct"])
+        - float(original_unadapted["autonomy_pct"]),
+    }
 
 
 def plot_takeovers(result: dict[str, Any], path: Path) -> None:

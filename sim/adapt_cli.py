@@ -27,10 +27,31 @@ def add_adapt_command(sub: Any) -> argparse.ArgumentParser:
     a.add_argument("--minutes", type=positive_float, default=30.0)
     a.add_argument("--original-minutes", type=positive_float, default=10.0)
     a.add_argument(
-        "--lambdas", default="1.0,0.999,0.995,0.99", help="forgetting factors, comma-separated"
+        "--lambdas", default="1.0", help="forgetting factors, comma-separated (e.g. 1.0,0.999)"
     )
     a.add_argument("--alpha", type=positive_float, default=1.0, help="RLS P0 = I/alpha")
     a.add_argument("--max-drift", type=positive_float, default=math.inf)
+    from aisra.settings import Settings
+
+    node = Settings()
+    a.add_argument(
+        "--replay",
+        type=int,
+        default=node.adapt_replay,
+        help="rehearsal scans replayed per correction (0: none; the node's adapt_replay)",
+    )
+    a.add_argument(
+        "--accept-every",
+        type=int,
+        default=node.adapt_accept_every,
+        help="corrections per acceptance test (0: every update kept; adapt_accept_every)",
+    )
+    a.add_argument(
+        "--tolerance",
+        type=float,
+        default=node.adapt_tolerance,
+        help="share of rehearsal scans an accepted block may change (adapt_tolerance)",
+    )
     a.add_argument("--teacher", choices=("scripted", "explorer"), default="scripted")
     a.add_argument(
         "--rule",
@@ -53,6 +74,23 @@ def add_adapt_command(sub: Any) -> argparse.ArgumentParser:
     # the controller's; the learner's are --lambdas, --alpha and --max-drift above
     add_settings_options(a)
     add_adapt_plot_command(sub)
+    add_adapt_compare_command(sub)
+    return a
+
+
+def add_adapt_compare_command(sub: Any) -> argparse.ArgumentParser:
+    a = add_command(
+        sub,
+        "adapt-compare",
+        cmd_adapt_compare,
+        help="several adapt.json (deployments × seeds) → adapted against unadapted, paired",
+        quiet=False,
+    )
+    a.add_argument("results", nargs="+", type=Path, metavar="ADAPT_JSON")
+    a.add_argument(
+        "--condition", default=None, help="an adapted condition, e.g. 'adapt λ=1' (default: all)"
+    )
+    a.add_argument("-o", "--output", type=Path, default=None, metavar="JSON")
     return a
 
 
@@ -88,6 +126,26 @@ def cmd_adapt_plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_adapt_compare(args: argparse.Namespace) -> int:
+    from aisra.atomic import write_json
+    from sim.adapt_compare import compare, conditions_of, format_compare, goals
+
+    results = [read_adapt_result(p) for p in args.results]
+    names = [args.condition] if args.condition else conditions_of(results)
+    out = []
+    for name in names:
+        try:
+            c = compare(results, name)
+        except ValueError as e:
+            raise AisraError(f"--condition {name!r}: {e}") from None
+        out.append(c | {"goals": goals(c)})
+        print(format_compare(c) + "\n")
+    if args.output:
+        write_json(args.output, {"results": [str(p) for p in args.results], "compared": out})
+        print(json.dumps({"wrote": str(args.output)}))
+    return 0
+
+
 def cmd_adapt(args: argparse.Namespace) -> int:
     from aisra.atomic import write_json
     from sim.adapt import TakeoverRule, plot_takeovers, run_adapt
@@ -120,14 +178,24 @@ def cmd_adapt(args: argparse.Namespace) -> int:
         yaw_error=args.laser_yaw,
         rule=TakeoverRule(kind=args.rule),
         settings=settings,
+        replay=args.replay,
+        accept_every=args.accept_every,
+        tolerance=args.tolerance,
     )
     write_json(out / "adapt.json", result)
     plot_takeovers(result, out / "takeovers.png")
     for row in result["conditions"]:
-        print(
-            f"{row['condition']:>16}: {row['takeovers']:4d} takeovers, per minute "
-            f"{row['takeovers_per_minute']}; first third {row['first_third_per_minute']:.2f}/min, "
-            f"minutes 10-12 {row['minutes_10_12_per_minute']:.2f}/min"
+        line = (
+            f"{row['condition']:>16}: {row['takeovers']:4d} takeovers, turning on the spot "
+            f"{row['score']['time_turning_in_place_s']:.0f} s"
         )
+        if "paired" in row:
+            p = row["paired"]
+            line += (
+                f"; {p['takeovers_difference']:+d} takeovers against no adaptation (same start "
+                f"and seed), kept {row['kept']} undone {row['undone']} update blocks, "
+                f"original-world autonomy {p['original_autonomy_difference']:+.1f} points"
+            )
+        print(line)
     print(json.dumps({"wrote": [str(out / "adapt.json"), str(out / "takeovers.png")]}))
     return 0

@@ -32,7 +32,7 @@ from training.temporal_params import HISTORY_FEATURES, TEMPORAL_RULES, check_tem
 
 DEFAULT_PATIENCE = 10  # --study: None (the study trained all epochs)
 
-COMMANDS = ("train", "cv", "grid")
+COMMANDS = ("train", "cv", "grid", "rehearsal")
 
 
 def _common(p: argparse.ArgumentParser) -> None:
@@ -188,6 +188,16 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--resource", choices=("n_samples", "epochs"), default="n_samples")
     s.add_argument("--factor", type=positive_int, default=3, help="halving factor (3)")
     s.add_argument("--export", type=Path, default=None, metavar="MODEL_DIR")
+    r = add_command(
+        sub,
+        "rehearsal",
+        cmd_rehearsal,
+        help="store a rehearsal buffer with an adaptable model (train scans, readout features)",
+    )
+    r.add_argument("dataset", metavar="DATASET", help="the model's dataset (its train split)")
+    r.add_argument("--model", type=Path, required=True, metavar="MODEL_DIR")
+    r.add_argument("--size", type=positive_int, default=256, help="scans kept (256)")
+    r.add_argument("--seed", type=int, default=0)
     return parser
 
 
@@ -267,6 +277,15 @@ def cmd_train(args: argparse.Namespace) -> int:
         return 0
     report = train_and_export(ds, args.out, params, progress=not args.quiet, dropout=dropout)
     print(format_summary(report, args.out))
+    return 0
+
+
+def cmd_rehearsal(args: argparse.Namespace) -> int:
+    from training.dataset import load_dataset
+    from training.rehearsal import build_rehearsal
+
+    path, n = build_rehearsal(args.model, load_dataset(args.dataset), args.size, args.seed)
+    print(json.dumps({"wrote": str(path), "scans": n}))
     return 0
 
 

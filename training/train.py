@@ -32,6 +32,7 @@ from aisra.atomic import staging_dir, write_json, write_text
 from aisra.errors import AisraError
 from aisra.labels import DEFAULT_VELOCITIES
 from aisra.policy import OnnxPolicy
+from aisra.rehearsal import REHEARSAL_NPZ
 from data_tools.dataset_format import SCALER_JSON
 from data_tools.recorded import recorded_laser, recorded_velocities
 from data_tools.scaler import scaler_from_dict, scaler_to_dict
@@ -291,6 +292,8 @@ def write_model_dir(
     try:
         parity = export(staging)
         files = [MODEL_ONNX, MODEL_JSON, TRAINING_REPORT_JSON, CONFUSION_CSV, CONFUSION_PNG]
+        if store_rehearsal(staging, ds):
+            files.append(REHEARSAL_NPZ)
         if history is not None:
             files.append(CURVES_PNG)
         report = {
@@ -321,6 +324,19 @@ def write_model_dir(
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     return report
+
+
+def store_rehearsal(model_dir: Path, ds: Dataset) -> bool:
+    """The rehearsal buffer of an adaptable model (:mod:`training.rehearsal`, from the train
+    split) beside it; False for a model that cannot adapt."""
+    from aisra.adaptive_policy import not_adaptable
+    from aisra.artifact import read_meta
+    from training.rehearsal import build_rehearsal
+
+    if not_adaptable(read_meta(model_dir)) is not None:
+        return False
+    build_rehearsal(model_dir, ds)
+    return True
 
 
 def validation_line(v: dict[str, Any] | None) -> str | None:

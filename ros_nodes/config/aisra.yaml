@@ -115,13 +115,19 @@
     # learn the readout from the person's commands (RLS; ~/adapt)
     adapt: false
     # RLS forgetting factor λ; remembers about 1/(1-λ) corrections (1.0: never forgets)
-    adapt_forgetting: 0.999
+    adapt_forgetting: 1.0
     # RLS P0 = I/alpha: larger keeps the readout nearer the exported one (read-only)
     adapt_alpha: 1.0
     # comma-separated classes that may be learned ('' = all)
     adapt_classes: ""
-    # refuse updates taking |W - W_exported| / |W_exported| beyond this (.inf: no cap)
+    # refuse updates taking the drift beyond this: |R(W - W_exported)| / |R W_exported| on the rehearsal scans R, else |W - W_exported| / |W_exported| (.inf: no cap)
     adapt_max_drift: 1.0
+    # rehearsal scans (rehearsal.npz beside the model) replayed into RLS per correction, their targets the exported readout's (0: none) (read-only)
+    adapt_replay: 1
+    # corrections per acceptance test: the block is undone unless it explains them better and keeps the rehearsal scans' classes within adapt_tolerance (0: keep every update) (read-only)
+    adapt_accept_every: 0
+    # share of the rehearsal scans whose exported class one accepted block may change (read-only)
+    adapt_tolerance: 0.02
     # where ~/save writes the adapted model ('' = <model_dir>-adapted-<UTC time>)
     adapt_save_dir: ""
     # velocities.<class>: [linear, angular] replaces model.json's (live), e.g.

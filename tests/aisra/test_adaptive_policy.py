@@ -13,14 +13,13 @@ import pytest
 from aisra.adaptive_policy import AdaptivePolicy, adaptable, class_of_command, not_adaptable
 from aisra.artifact import check_artifact, sha256_file
 from aisra.errors import ModelError
-from aisra.labels import CLASS_NAMES
 from aisra.policy import OnnxPolicy
 
 pytest.importorskip("torch")
 
 from harness.memory_model import memory_rows, train_memory_model
+from harness.random_mlp import export_random_mlp, random_scans
 from harness.sector_model import write_sector_model
-from harness.synthetic import labeled_scans
 
 
 @pytest.fixture(scope="module")
@@ -116,32 +115,7 @@ def test_an_mlp_exported_before_adaptation_loads_but_cannot_adapt(sector_model: 
 @pytest.fixture(scope="module")
 def mlp_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A 2-hidden-layer MLP with random weights and biases, exported as aisra-train does."""
-    import torch
-
-    from harness.sector_model import scaler_dict
-    from training.export import export_artifact
-    from training.nets import MLP
-
-    torch.manual_seed(0)
-    mlp = MLP(360, (24, 16), 9)
-    with torch.no_grad():
-        for p in mlp.parameters():
-            p.add_(0.05 * torch.randn_like(p))
-    out = tmp_path_factory.mktemp("mlp") / "model"
-    export_artifact(
-        mlp,
-        out,
-        classes=list(CLASS_NAMES),
-        beams=360,
-        scaler=scaler_dict(),
-        train_rows=mlp_scans(64, seed=5),
-    )
-    return out
-
-
-def mlp_scans(n: int, seed: int) -> np.ndarray:
-    x, _ = labeled_scans(n, 360, CLASS_NAMES, seed=seed, distractors=0.3)
-    return x.astype(np.float32)
+    return export_random_mlp(tmp_path_factory.mktemp("mlp") / "model", (24, 16), seed=0)
 
 
 @pytest.mark.parametrize("kind", ["trained", "hand_weighted"])
@@ -158,7 +132,7 @@ def test_the_mlp_readout_reproduces_the_graph_learns_and_saves(
     info = ad.meta.training["readout"]
     assert adaptable(ad.meta) and info["features"] == "features"
     assert info["layout"] == ("out_in" if kind == "trained" else "in_out") and ad.target > 0
-    rows = mlp_scans(40, seed=7)
+    rows = random_scans(40, seed=7)
     ref = OnnxPolicy(model).predict_proba(rows)
     units = ad.rls.W.shape[0] - 1
     assert units == (16 if kind == "trained" else 360)

@@ -7,6 +7,7 @@ An MLP (the node tests' trained model, last hidden layer as features) adapts the
 from __future__ import annotations
 
 import json
+import shutil
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -21,7 +22,9 @@ from geometry_msgs.msg import Twist  # noqa: E402
 from sensor_msgs.msg import Joy  # noqa: E402
 from std_srvs.srv import SetBool, Trigger  # noqa: E402
 
+from aisra.adaptive_policy import AdaptivePolicy  # noqa: E402
 from aisra.policy import OnnxPolicy  # noqa: E402
+from aisra.rehearsal import write_rehearsal  # noqa: E402
 from harness.client import ScanClient  # noqa: E402
 from harness.memory_model import BEAMS, train_memory_model  # noqa: E402
 from harness.memory_task import cue_scan  # noqa: E402
@@ -118,14 +121,29 @@ def test_an_mlp_model_adapts_over_dds(
     synthetic_model: Path, tmp_path_factory: pytest.TempPathFactory
 ) -> None:
     """The same loop with the trained MLP: its last hidden layer is the features. First in the
-    module, so that its node runs before the module's ESN node starts (one node per domain)."""
+    module, so that its node runs before the module's ESN node starts (one node per domain).
+    The model has a rehearsal buffer (scans of every class, labelled with its own classes);
+    /diagnostics counts the acceptance test's kept and undone blocks of 5 corrections, and
+    ~/revert gives the exported readout again."""
     meta = json.loads((synthetic_model / "model.json").read_text())
     assert meta["kind"] == "mlp" and meta["training"]["readout"]["features"] == "features"
     geometry = canonical_geometry(meta["beams"])
     scene = class_ranges("forward_left", geometry, np.random.default_rng(4))
     save = tmp_path_factory.mktemp("mlp-saved") / "adapted"
+    model = tmp_path_factory.mktemp("mlp-rehearsal") / "model"
+    shutil.copytree(synthetic_model, model)
+    rng = np.random.default_rng(8)
+    rows = np.stack(
+        [class_ranges(c, geometry, rng) for c in meta["classes"] for _ in range(8)]
+    ).astype(np.float32)
+    exported = AdaptivePolicy(model)
+    rows = np.stack([exported.preprocess(r, geometry).ranges for r in rows])
+    own = exported.predict_proba(rows).argmax(axis=1)
+    write_rehearsal(model, exported.features_of(rows), own)
     params = {
-        "model_dir": synthetic_model,
+        "model_dir": model,
+        "adapt_accept_every": 5,
+        "adapt_tolerance": 1.0,  # every block that explains its corrections is kept
         "scan_timeout": 5.0,
         "adapt": True,
         "adapt_forgetting": 1.0,
@@ -167,6 +185,9 @@ def test_an_mlp_model_adapts_over_dds(
         diag = diagnostics(c)
         assert diag["adaptable"] == "true" and int(diag["adapt_updates"]) >= 20
         assert f"{target}:" in diag["adapt_corrections"]
+        assert diag["adapt_rehearsal"] == str(len(rows))
+        kept, undone = int(diag["adapt_kept"]), int(diag["adapt_undone"])
+        assert kept >= 1 and kept + undone == int(diag["adapt_updates"]) // 5
         c.wait_for_diagnostics(
             lambda d: d["teleop_active"] == "false", TIMEOUT, "the person letting go"
         )
@@ -176,6 +197,11 @@ def test_an_mlp_model_adapts_over_dds(
         plain = OnnxPolicy(save)
         probs = plain.predict_proba(plain.preprocess(scene, geometry).ranges)[0]
         assert plain.classes[int(probs.argmax())] == target
+        assert (save / "rehearsal.npz").is_file()  # the buffer goes with the adapted model
+        reverted = call(c, Trigger, "revert", Trigger.Request())
+        assert reverted.success  # type: ignore[attr-defined]
+        assert [predicted() for _ in range(3)][-1] == before
+        assert int(diagnostics(c)["adapt_kept"]) == kept  # the history stays
 
 
 def test_teleop_is_forwarded_and_corrections_change_the_class(
@@ -207,6 +233,7 @@ def test_teleop_is_forwarded_and_corrections_change_the_class(
     diag = diagnostics(client)
     assert diag["adapt"] == "true" and int(diag["adapt_updates"]) >= 30
     assert f"{target}:" in diag["adapt_corrections"] and float(diag["adapt_drift"]) > 0
+    assert diag["adapt_rehearsal"] == "none"  # this model has no buffer: nothing replayed
     client.wait_for_diagnostics(  # the person lets go
         lambda d: d["teleop_active"] == "false", TIMEOUT, "the person letting go"
     )

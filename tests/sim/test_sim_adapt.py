@@ -56,12 +56,26 @@ def test_run_adapt_reports_and_saves_loadable_models(esn: Path, tmp_path: Path) 
         original_minutes=0.5,
         seed=2,
         out_dir=tmp_path,
+        accept_every=10,
     )
     none, lam = result["conditions"]
     assert none["forgetting"] is None and lam["forgetting"] == 0.99
     assert len(none["takeovers_per_minute"]) == 2 == len(lam["takeovers_per_minute"])
     assert lam["updates"] > 0 and lam["drift"] > 0
     assert "autonomy_pct" in lam["original_world_score"]
+    # The node's replay by default (this model has no rehearsal buffer: nothing replayed) and
+    # acceptance in blocks of 10.
+    assert result["replay"] == 1 and result["accept_every"] == 10
+    assert lam["rehearsal_scans"] == 0 == lam["replayed"]
+    assert lam["kept"] + lam["undone"] == lam["updates"] // 10
+    pair = lam["paired"]  # against the unadapted run over the same minutes, same start
+    assert pair["takeovers_adapted"] == lam["takeovers"]
+    assert pair["takeovers_unadapted"] == none["takeovers"]
+    assert pair["takeovers_difference"] == lam["takeovers"] - none["takeovers"]
+    assert pair["original_autonomy_difference"] == pytest.approx(
+        lam["original_world_score"]["autonomy_pct"]
+        - result["original_world_score_unadapted"]["autonomy_pct"]
+    )
     saved = OnnxPolicy(tmp_path / "adapted_0.99")
     prov = saved.meta.training["adapted"]
     assert prov["forgetting"] == 0.99 and prov["simulated"] is True
