@@ -22,7 +22,7 @@ each heading, so any beam that still returns from an obstacle blocks the way.
   (linear 0, turning kept), reason :data:`CLEARANCE`; a command that does not turn then turns
   in place at ``clearance_turn`` rad/s away from the points that block (0: it stands, as the
   stop zone leaves it). Turning in place never moves the disc onto anything;
-- with ``approach_time`` > 0 (off by default) the returns that move between scans are tracked
+- with ``approach_time`` > 0 (1 s by default) the returns that move between scans are tracked
   (:class:`aisra.tracking.Movers`, after the robot's own motion is taken out as for the memory)
   and the footprint is also moved along the command for that long against where they will be
   (:meth:`aisra.tracking.Movers.approach`), blocking the same way.

@@ -36,7 +36,10 @@ probabilities are in the decision whoever drives).
 4. ``clamp``: ``|linear| ≤ max_linear``, ``|angular| ≤ max_angular``; non-finite values are 0.
 5. ``stop_zone``: a valid raw return (:func:`aisra.scan.valid_returns`) within
    ``stop_half_angle`` of straight ahead nearer than ``stop_distance`` suppresses forward motion
-   (linear ≤ 0), reason :data:`STOP_ZONE`; backing away and turning stay allowed.
+   (linear ≤ 0), reason :data:`STOP_ZONE`; backing away and turning stay allowed. With the
+   clearance sweep on (``clearance_distance`` > 0), a command that does not turn then turns in
+   place at ``clearance_turn`` rad/s away from what the sweep would meet, as the sweep does: a
+   robot that only stood would stand for ever before a wall its policy keeps driving at.
 6. ``rear_check``: likewise behind (within ``rear_half_angle`` of straight behind, nearer than
    ``rear_stop_distance``; 0 turns it off) for backward motion, reason :data:`REAR_CHECK`.
 7. ``front_blind`` (:mod:`aisra.front_blind`): when at least ``front_blind_share`` of the stop
@@ -342,6 +345,11 @@ class Controller:
             reason = CLAMP
         if lin > 0.0 and nearest < s.stop_distance:
             events[STOP_ZONE] += 1
+            if ang == 0.0 and s.clearance_distance > 0.0:
+                # Turn away as the sweep does (its side: away from what it would meet), rather
+                # than stand for ever before a wall while the policy keeps asking for forward.
+                self._clearance.blocked(lin, 0.0, s.clearance_distance, s.clearance_half_width)
+                ang = min(s.clearance_turn, s.max_angular) * self._clearance.side
             self.checked = (0.0, ang)
             return 0.0, ang, STOP_ZONE
         if lin < 0.0 and behind < s.rear_stop_distance:

@@ -178,14 +178,14 @@ class Settings:
     )
     clearance_turn: float = setting(
         1.0,
-        "a blocked command that does not turn turns in place away from what blocks it (0: it stands)",
+        "a command the clearance check or the stop zone blocks that does not turn turns in place away from what blocks it (0: it stands)",
         unit="rad/s",
         low=0.0,
         high=10.0,
         group=SAFETY,
     )
     approach_time: float = setting(
-        0.0,
+        1.0,
         "time ahead the clearance check also looks at returns that move between scans (walkers), each where it will be (0: off)",
         unit="s",
         low=0.0,

@@ -37,10 +37,10 @@
     clearance_half_width: 0.125
     # s; how long a valid return is remembered for the clearance sweep, moved by the commands sent
     clearance_memory: 0.4
-    # rad/s; a blocked command that does not turn turns in place away from what blocks it (0: it stands)
+    # rad/s; a command the clearance check or the stop zone blocks that does not turn turns in place away from what blocks it (0: it stands)
     clearance_turn: 1.0
     # s; time ahead the clearance check also looks at returns that move between scans (walkers), each where it will be (0: off)
-    approach_time: 0.0
+    approach_time: 1.0
     # m/s; |linear| is clamped to this
     max_linear: 0.22
     # rad/s; |angular| is clamped to this

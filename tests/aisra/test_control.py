@@ -11,6 +11,7 @@ forward's sector (8°…32°) and of stop's (328°…352°), no other.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import numpy.typing as npt
@@ -125,6 +126,23 @@ def test_stop_zone_suppresses_forward_motion(policy: OnnxPolicy, geometry: ScanG
     assert d.reason == STOP_ZONE
     assert d.nearest_front == pytest.approx(0.15)
     assert c.stats.events["stop_zone"] == 1
+
+
+@pytest.mark.parametrize(("bearing", "turn"), [(5.0, -1.0), (-5.0, 1.0)])
+def test_with_the_sweep_on_the_stop_zone_turns_away(
+    policy: OnnxPolicy, bearing: float, turn: float
+) -> None:
+    # A policy that only drives forward, a post just left (or right) of straight ahead inside
+    # the stop zone: standing would last for ever; it turns away, as the sweep does.
+    forward = {n: (0.1, 0.0) for n in CLASS_NAMES}
+    settings = Settings(velocities=forward, turn_hold=0)
+    r = np.full(360, 2.0, dtype=np.float32)
+    r[round(bearing) % 360] = 0.15
+    d = Controller(policy, settings).step(r, G360)
+    assert (d.linear, d.angular, d.reason) == (0.0, turn * settings.clearance_turn, STOP_ZONE)
+    # with the sweep off the stop zone only stops (Nav2's collision monitor's stop zone)
+    off = Controller(policy, replace(settings, clearance_distance=0.0)).step(r, G360)
+    assert (off.linear, off.angular, off.reason) == (0.0, 0.0, STOP_ZONE)
 
 
 def test_stop_zone_only_counts_valid_returns_in_the_sector(policy: OnnxPolicy) -> None:

@@ -12,7 +12,11 @@ returns, an all-invalid scan) so the unusable path and the validity mask are exe
 
 Every figure of every decision must be the same to the bit: the stages changed how they compute,
 not what. Re-record (``python tests/aisra/test_control_equivalence.py``) only after a change
-that is meant to change decisions, and say so.
+that is meant to change decisions, and say so. Re-recorded once since: the stop zone turns a
+command that does not turn away, with the sweep on (issue 23); only the angular velocity of
+stop-zone scans changed, and what follows from it (the turn hold, ``low_confidence: last``);
+and ``approach_time`` 1 s by default: forward commands into the walkers' paths became clearance
+stops.
 """
 
 from __future__ import annotations

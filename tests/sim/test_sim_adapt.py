@@ -192,7 +192,8 @@ def test_the_teachers_command_goes_through_the_safety_monitor(sector_mlp: Path) 
     stops = d.controller.stats.events["stop_zone"]
     cmd = d.decide(scan, LDS01)
     assert cmd.teacher == FORWARD and cmd.name == "forward"  # what the teacher would do
-    assert (cmd.linear, cmd.angular) == (0.0, 0.0)  # what went out
+    # what went out: stopped, and turning away as the stop zone does with the sweep on
+    assert (cmd.linear, abs(cmd.angular)) == (0.0, Settings().clearance_turn)
     assert d.controller.stats.events["stop_zone"] == stops + 1
     # with the stop zone and the sweep off (the settings reach the controller), the teacher's
     # command goes out

@@ -37,9 +37,9 @@ def test_policy_driver_names_and_commands_the_decision() -> None:
     cmd = driver.decide(scene("forward_right"), G360)
     assert (cmd.name, cmd.linear, cmd.angular) == ("forward_right", 0.10, -0.8)
     near = scene("forward")
-    near[0] = 0.15  # inside the stop zone: the class is kept, the forward part is not
-    cmd = driver.decide(near, G360)
-    assert (cmd.name, cmd.linear, cmd.angular) == ("forward/stop_zone", 0.0, 0.0)
+    near[0] = 0.15  # inside the stop zone: the class is kept, the forward part is not, and
+    cmd = driver.decide(near, G360)  # with the sweep on the robot turns away in place
+    assert (cmd.name, cmd.linear, abs(cmd.angular)) == ("forward/stop_zone", 0.0, 1.0)
     cmd = driver.decide(np.full(360, np.nan, np.float32), G360)
     assert (cmd.name, cmd.linear, cmd.angular) == ("unusable_scan", 0.0, 0.0)
 
