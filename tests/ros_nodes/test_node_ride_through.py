@@ -146,7 +146,12 @@ def test_scans_stop_it_drives_on_predictions_within_the_horizon_then_stops(
     predicted = [v for t, v in marked if t > last and v.get("predicted") == "true"]
     assert len(predicted) == len(blind)
     assert all(float(v["linear"]) == pytest.approx(SCALE * real) for v in predicted)
-    assert not [v for t, v in marked if start <= t <= last and v.get("predicted") == "true"]
+    # while the real scans came, none: one reliable topic keeps the node's publishing order, so
+    # a predicted step of the arming dropout still in flight at ``start`` arrives before the
+    # answer to the first real scan, and only what follows that answer counts
+    window = [v for t, v in marked if start <= t <= last]
+    first_real = next(i for i, v in enumerate(window) if v.get("predicted") != "true")
+    assert not [v for v in window[first_real:] if v.get("predicted") == "true"]
     # and /diagnostics counts them
     d = client.wait_for(
         lambda: next(
