@@ -245,6 +245,12 @@ class Clearance:
         self.side = -1.0 if float(y[hits].sum()) > 0.0 else 1.0
         return True
 
+    def turn_away(self, linear: float, distance: float, half_width: float) -> float:
+        """The way to turn on the spot (+1 left, -1 right) away from what the sweep straight
+        ahead at ``linear`` meets; where it meets nothing, the way of the last block."""
+        self._swept(linear, 0.0, distance, half_width)
+        return self.side
+
     def points(self) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
         """The current and remembered points the sweep checks (base frame, m; do not modify)."""
         return self._x, self._y

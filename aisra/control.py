@@ -346,10 +346,10 @@ class Controller:
         if lin > 0.0 and nearest < s.stop_distance:
             events[STOP_ZONE] += 1
             if ang == 0.0 and s.clearance_distance > 0.0:
-                # Turn away as the sweep does (its side: away from what it would meet), rather
-                # than stand for ever before a wall while the policy keeps asking for forward.
-                self._clearance.blocked(lin, 0.0, s.clearance_distance, s.clearance_half_width)
-                ang = min(s.clearance_turn, s.max_angular) * self._clearance.side
+                # Turn away as the sweep does, rather than stand for ever before a wall while
+                # the policy keeps asking for forward.
+                side = self._clearance.turn_away(lin, s.clearance_distance, s.clearance_half_width)
+                ang = min(s.clearance_turn, s.max_angular) * side
             self.checked = (0.0, ang)
             return 0.0, ang, STOP_ZONE
         if lin < 0.0 and behind < s.rear_stop_distance:

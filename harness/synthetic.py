@@ -74,6 +74,16 @@ def class_ranges(
     return np.clip(r, RANGE_MIN, RANGE_MAX).astype(np.float32)
 
 
+def forward_scene(**beams: float) -> npt.NDArray[np.float32]:
+    """``forward``'s scene on the canonical 360-beam grid (seed 5) with the beams named
+    ``b<degree>`` set to a range (0.0: invalid): ``forward_scene(b0=0.15)``, a return straight
+    ahead."""
+    r = class_ranges("forward", canonical_geometry(360), np.random.default_rng(5))
+    for name, value in beams.items():
+        r[int(name[1:])] = value
+    return r
+
+
 def labeled_scans(
     n: int,
     beams: int = 360,

@@ -17,7 +17,6 @@ import math
 import timeit
 
 import numpy as np
-import numpy.typing as npt
 import pytest
 
 from aisra.clearance import CLEARANCE, Clearance
@@ -25,20 +24,12 @@ from aisra.control import Controller
 from aisra.errors import AisraError
 from aisra.policy import OnnxPolicy
 from aisra.settings import Settings
-from harness.synthetic import canonical_geometry, class_ranges
+from harness.synthetic import canonical_geometry, forward_scene
 
 G360 = canonical_geometry(360)
 # the sweep alone: no memory, no turning away
 ON = Settings(clearance_distance=0.10, clearance_memory=0.0, clearance_turn=0.0)
 REMEMBER = Settings(clearance_distance=0.10, clearance_memory=0.3, clearance_turn=0.0)
-
-
-def forward_scene(**beams: float) -> npt.NDArray[np.float32]:
-    """``forward``'s scene with the beams named ``b<degree>`` set to a range (0.0: invalid)."""
-    r = class_ranges("forward", G360, np.random.default_rng(5))
-    for name, value in beams.items():
-        r[int(name[1:])] = value
-    return r
 
 
 def test_on_by_default_with_the_measured_setting(policy: OnnxPolicy) -> None:

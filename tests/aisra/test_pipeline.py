@@ -32,18 +32,10 @@ from aisra.front_blind import FRONT_BLIND
 from aisra.labels import CLASS_NAMES
 from aisra.policy import OnnxPolicy
 from aisra.settings import Settings
-from harness.synthetic import canonical_geometry, class_ranges
+from harness.synthetic import canonical_geometry, class_ranges, forward_scene
 
 G360 = canonical_geometry(360)
 BACKING = {f"velocities.{n}": [-0.1, 0.0] for n in CLASS_NAMES}  # every class backs up
-
-
-def forward_scene(**beams: float) -> npt.NDArray[np.float32]:
-    """``forward``'s scene with the beams named ``b<degree>`` set to a range (0.0: invalid)."""
-    r = class_ranges("forward", G360, np.random.default_rng(5))
-    for name, value in beams.items():
-        r[int(name[1:])] = value
-    return r
 
 
 def wall_behind(distance: float) -> npt.NDArray[np.float32]:

@@ -26,17 +26,10 @@ from aisra.safety_geometry import (
     swept_footprint,
 )
 from aisra.settings import Settings
-from harness.synthetic import canonical_geometry, class_ranges
+from harness.synthetic import canonical_geometry, forward_scene
 
 G360 = canonical_geometry(360)
 SWEEP = Settings(clearance_distance=0.10, clearance_memory=0.0, clearance_turn=0.0)
-
-
-def forward_scene(**beams: float) -> npt.NDArray[np.float32]:
-    r = class_ranges("forward", G360, np.random.default_rng(5))
-    for name, value in beams.items():
-        r[int(name[1:])] = value
-    return r
 
 
 def inside(points: npt.NDArray[np.float64], polygon: npt.NDArray[np.float64]) -> list[bool]:

@@ -51,6 +51,7 @@ import yaml
 from aisra.artifact import MODEL_ONNX, sha256_file
 from aisra.labels import CLASS_NAMES
 from aisra.policy import OnnxPolicy
+from harness.launch_file import load_launch_file
 from ros_nodes.interface import NODE_NAME
 
 REPO = Path(__file__).resolve().parents[2]
@@ -271,56 +272,18 @@ def test_the_installed_node_imports_from_the_install_tree(install: Path, tmp_pat
 # -- 3b. the installed launch file ------------------------------------------------------------
 # ROS's `launch` and `launch_ros` are not on the package index, so `ros2 launch` cannot run in a
 # robot venv. The installed launch file is loaded with recording stand-ins for those two modules
-# only (nothing else is replaced), and what it asks `launch` to do is checked against the install
-# tree and the docs. Not tested here: that `launch` accepts those actions, substitutes the
-# arguments, finds the executable through the ament index and starts it (a robot's apt ROS does
-# that; tests/ros_nodes/test_node_packaging.py builds the real description where launch_ros is).
-
-
-class _Recorded:
-    """A stand-in for a `launch` class: keeps what it was built with."""
-
-    def __init__(self, *args: object, **kwargs: object) -> None:
-        self.args, self.kwargs = args, kwargs
-
-
-def _launch_stand_ins() -> dict[str, object]:
-    """sys.modules entries for the `launch` and `launch_ros` names the launch file imports."""
-    import types
-
-    classes = {
-        "launch": ["LaunchDescription"],
-        "launch.actions": ["DeclareLaunchArgument"],
-        "launch.conditions": ["IfCondition", "UnlessCondition"],
-        "launch.substitutions": ["LaunchConfiguration"],
-        "launch_ros": [],
-        "launch_ros.actions": ["Node"],
-        "launch_ros.parameter_descriptions": ["ParameterValue"],
-    }
-    modules: dict[str, object] = {}
-    for name, members in classes.items():
-        module = types.ModuleType(name)
-        for member in members:
-            setattr(module, member, type(member, (_Recorded,), {}))
-        modules[name] = module
-    return modules
+# only (harness.launch_file; nothing else is replaced), and what it asks `launch` to do is
+# checked against the install tree and the docs. Not tested here: that `launch` accepts those
+# actions, substitutes the arguments, finds the executable through the ament index and starts it
+# (a robot's apt ROS does that; tests/ros_nodes/test_node_packaging.py builds the real
+# description where launch_ros is).
 
 
 @pytest.fixture(scope="module")
 def installed_launch(install: Path) -> tuple[Any, list[Any]]:
     """The INSTALLED launch file as a module, and its launch description's entities."""
     path = install / PACKAGE / "share" / PACKAGE / "launch" / "aisra.launch.py"
-    with pytest.MonkeyPatch.context() as mp:
-        for name, module in _launch_stand_ins().items():
-            mp.setitem(sys.modules, name, module)
-        spec = importlib.util.spec_from_file_location("installed_aisra_launch", path)
-        assert spec is not None and spec.loader is not None
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-        description = module.generate_launch_description()
-    assert type(description).__name__ == "LaunchDescription"
-    (entities,) = description.args
-    return module, list(entities)
+    return load_launch_file(path, "installed_aisra_launch")
 
 
 def _documented_arguments(module: Any) -> list[str]:

@@ -1,17 +1,14 @@
 """The launch file's ``rviz`` and ``lifecycle`` arguments, and the RViz config they open.
 
 ROS's ``launch`` and ``launch_ros`` are not on the package index, so the launch file is loaded
-with recording stand-ins for them (as tests/robot/test_robot_install.py does with the installed
-one), and what it asks for is checked: the plain node unless ``lifecycle``, the lifecycle node
-if it, with the same parameters and remaps; RViz with this package's config if ``rviz``. The
-config itself names the node's topics and frame.
+with recording stand-ins for them (``harness.launch_file``, as tests/robot/test_robot_install.py
+does with the installed one), and what it asks for is checked: the plain node unless
+``lifecycle``, the lifecycle node if it, with the same parameters and remaps; RViz with this
+package's config if ``rviz``. The config itself names the node's topics and frame.
 """
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-import types
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +17,7 @@ import yaml
 
 import ros_nodes
 from aisra.settings import Settings
+from harness.launch_file import load_launch_file
 from ros_nodes.interface import NODE_NAME
 from ros_nodes.setup import DATA_FILES
 
@@ -27,43 +25,9 @@ PKG = Path(ros_nodes.__file__).resolve().parent
 RVIZ = PKG / "rviz" / "aisra.rviz"
 
 
-class _Recorded:
-    def __init__(self, *args: object, **kwargs: object) -> None:
-        self.args, self.kwargs = args, kwargs
-
-
-def _stand_ins() -> dict[str, types.ModuleType]:
-    classes = {
-        "launch": ["LaunchDescription"],
-        "launch.actions": ["DeclareLaunchArgument"],
-        "launch.conditions": ["IfCondition", "UnlessCondition"],
-        "launch.substitutions": ["LaunchConfiguration"],
-        "launch_ros": [],
-        "launch_ros.actions": ["Node"],
-        "launch_ros.parameter_descriptions": ["ParameterValue"],
-    }
-    modules = {}
-    for name, members in classes.items():
-        module = types.ModuleType(name)
-        for member in members:
-            setattr(module, member, type(member, (_Recorded,), {}))
-        modules[name] = module
-    return modules
-
-
 @pytest.fixture(scope="module")
 def entities() -> list[Any]:
-    with pytest.MonkeyPatch.context() as mp:
-        for name, module in _stand_ins().items():
-            mp.setitem(sys.modules, name, module)
-        spec = importlib.util.spec_from_file_location(
-            "aisra_launch_options", PKG / "launch" / "aisra.launch.py"
-        )
-        assert spec is not None and spec.loader is not None
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-        (found,) = module.generate_launch_description().args
-    return list(found)
+    return load_launch_file(PKG / "launch" / "aisra.launch.py", "aisra_launch_options")[1]
 
 
 def _kind(e: Any) -> str:

@@ -28,7 +28,7 @@ from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 from aisra.stamps import stamp_to_ns  # noqa: E402
 from harness.client import ScanClient  # noqa: E402
 from harness.process import NodeProcess  # noqa: E402
-from harness.synthetic import canonical_geometry, class_ranges  # noqa: E402
+from harness.synthetic import canonical_geometry, forward_scene  # noqa: E402
 from ros_nodes.interface import NODE_NAME  # noqa: E402
 
 SECTOR_MODEL = Path(__file__).resolve().parents[1] / "fixtures" / "sector_model"
@@ -91,13 +91,6 @@ def markers(client: ScanClient) -> Markers:
     return m
 
 
-def scene(**beams: float) -> np.ndarray:
-    r = class_ranges("forward", G360, np.random.default_rng(5))
-    for name, value in beams.items():
-        r[int(name[1:])] = value
-    return r
-
-
 def xy(marker: Marker) -> np.ndarray:
     return np.array([(p.x, p.y) for p in marker.points])
 
@@ -110,7 +103,7 @@ def test_every_marker_is_in_the_base_frame_with_the_scans_stamp(
     client: ScanClient, markers: Markers
 ) -> None:
     stamp = T0
-    client.request(scene(), G360, stamp_ns=stamp, timeout=TIMEOUT)
+    client.request(forward_scene(), G360, stamp_ns=stamp, timeout=TIMEOUT)
     got = client.wait_for(lambda: markers.by_stamp.get(stamp), TIMEOUT, "the markers")
     assert {m.id for m in got.markers} == set(IDS.values())
     for m in got.markers:
@@ -124,7 +117,7 @@ def test_the_stop_sector_matches_the_stop_zone_and_nothing_is_swept(
     client: ScanClient, markers: Markers
 ) -> None:
     stamp = T0 + 1_000_000_000
-    reply = client.request(scene(b0=0.15), G360, stamp_ns=stamp, timeout=TIMEOUT)
+    reply = client.request(forward_scene(b0=0.15), G360, stamp_ns=stamp, timeout=TIMEOUT)
     assert reply.prediction is not None and reply.prediction.reason == "stop_zone"
     got = markers.of(stamp)
     sector = got["stop_sector"]
@@ -147,7 +140,7 @@ def test_the_sweep_that_blocks_is_red_and_holds_the_return(
     client: ScanClient, markers: Markers
 ) -> None:
     stamp = T0 + 2_000_000_000
-    reply = client.request(scene(b45=0.15), G360, stamp_ns=stamp, timeout=TIMEOUT)
+    reply = client.request(forward_scene(b45=0.15), G360, stamp_ns=stamp, timeout=TIMEOUT)
     assert reply.prediction is not None and reply.prediction.reason == "clearance"
     got = markers.of(stamp)
     assert not red(got["stop_sector"])  # the return is outside it
@@ -171,7 +164,7 @@ def test_the_sweep_that_blocks_is_red_and_holds_the_return(
 
 def test_the_rear_sector_is_drawn_behind(client: ScanClient, markers: Markers) -> None:
     stamp = T0 + 3_000_000_000
-    client.request(scene(b180=0.15), G360, stamp_ns=stamp, timeout=TIMEOUT)
+    client.request(forward_scene(b180=0.15), G360, stamp_ns=stamp, timeout=TIMEOUT)
     rear = markers.of(stamp)["rear_sector"]
     assert rear.action == Marker.ADD and red(rear)
     arc = xy(rear)[1:-1]
@@ -185,7 +178,7 @@ def test_markers_are_throttled_to_the_rate_by_scan_stamp(
     start = T0 + 10_000_000_000
     stamps = [start + k * 50_000_000 for k in range(9)]  # 20 Hz for 0.4 s
     for k, s in enumerate(stamps):  # a return beside the robot that moves: new markers each
-        client.request(scene(b120=0.15 + 0.01 * k), G360, stamp_ns=s, timeout=TIMEOUT)
+        client.request(forward_scene(b120=0.15 + 0.01 * k), G360, stamp_ns=s, timeout=TIMEOUT)
     markers.of(stamps[-1])  # 0.4 s after the first: due; the earlier ones came before it
     got = sorted(s for s in markers.by_stamp if s >= start)
     assert got == [stamps[0], stamps[4], stamps[8]]  # at most 5 Hz
@@ -195,10 +188,10 @@ def test_a_rate_of_zero_turns_them_off_live(client: ScanClient, markers: Markers
     start = T0 + 20_000_000_000
     assert client.set_parameters({"markers_rate": 0.0}) == [(True, "")]
     for k in range(3):
-        client.request(scene(), G360, stamp_ns=start + k * 1_000_000_000, timeout=TIMEOUT)
+        client.request(forward_scene(), G360, stamp_ns=start + k * 1_000_000_000, timeout=TIMEOUT)
     assert client.set_parameters({"markers_rate": 5.0}) == [(True, "")]
     last = start + 3_000_000_000
-    client.request(scene(), G360, stamp_ns=last, timeout=TIMEOUT)
+    client.request(forward_scene(), G360, stamp_ns=last, timeout=TIMEOUT)
     markers.of(last)
     assert sorted(s for s in markers.by_stamp if s >= start) == [last]
 
@@ -235,13 +228,13 @@ def test_a_message_holds_what_changed_and_everything_every_refresh() -> None:
         assert all(m.header.frame_id == "base_link" for m in msg.markers)
         return {m.id for m in msg.markers}
 
-    assert ids(scene(), 0.0) == set(IDS.values())  # the first: all of them
-    assert ids(scene(), 0.2) == set()  # nothing changed: no message
+    assert ids(forward_scene(), 0.0) == set(IDS.values())  # the first: all of them
+    assert ids(forward_scene(), 0.2) == set()  # nothing changed: no message
     # the stop zone: its sector red, nothing swept, one return near the robot
-    changed = ids(scene(b0=0.15), 0.4)
+    changed = ids(forward_scene(b0=0.15), 0.4)
     assert changed == {IDS["stop_sector"], IDS["footprint"], IDS["returns"], IDS["label"]}
-    assert ids(scene(b0=0.15), 0.6) == set()
-    assert ids(scene(b0=0.16), 0.8) == {IDS["returns"]}  # the return moved
-    assert ids(scene(b0=0.15), REFRESH) == set(IDS.values())  # the refresh
+    assert ids(forward_scene(b0=0.15), 0.6) == set()
+    assert ids(forward_scene(b0=0.16), 0.8) == {IDS["returns"]}  # the return moved
+    assert ids(forward_scene(b0=0.15), REFRESH) == set(IDS.values())  # the refresh
     maker.reset()
-    assert ids(scene(b0=0.15), REFRESH + 0.2) == set(IDS.values())
+    assert ids(forward_scene(b0=0.15), REFRESH + 0.2) == set(IDS.values())
