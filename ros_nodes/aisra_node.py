@@ -64,7 +64,7 @@ from ros_nodes.frames import (
     tf_lookup,
 )
 from ros_nodes.interface import DIAGNOSTIC_NAME, NODE_NAME, READY_MESSAGE
-from ros_nodes.markers import MarkerMaker, MarkerThrottle
+from ros_nodes.markers import MarkerMaker, MarkerThrottle, encoding_problem
 from ros_nodes.params import (
     PARAMS,
     TABLE,
@@ -146,6 +146,10 @@ class InferenceNode(Node):
         self._window_start = time.monotonic()
         self._markers = MarkerThrottle()
         self._marker_maker = MarkerMaker()
+        # ~/markers are written serialised: off, with the reason, if rclpy reads them otherwise
+        self._markers_problem = encoding_problem()
+        if self._markers_problem:
+            self.get_logger().warning(f"~/markers off: {self._markers_problem}")
         self._mounting_text = self._mounting_sources(lookup, recorded)
 
     def _open_publishers(self) -> None:
@@ -405,7 +409,11 @@ class InferenceNode(Node):
             self.prediction_pub.publish(
                 prediction_msg(decision, msg.header.stamp, self.policy.classes, self.sha256)
             )
-        if self.settings.markers_rate > 0.0 and self.markers_pub.get_subscription_count() > 0:
+        if (
+            self.settings.markers_rate > 0.0
+            and not self._markers_problem
+            and self.markers_pub.get_subscription_count() > 0
+        ):
             self._publish_markers(decision, msg)
 
     def _publish_markers(self, decision: Decision, msg: LaserScan) -> None:
@@ -417,9 +425,10 @@ class InferenceNode(Node):
         try:  # after the command went out; a drawing never stops the node
             shapes = safety_shapes(self.controller, decision)
             base = self.settings.base_frame
-            markers = self._marker_maker.array(shapes, base, msg.header.stamp, stamp)
+            sec_ns = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+            markers = self._marker_maker.array(shapes, base, sec_ns, stamp)
             if markers is not None:  # else nothing changed: RViz shows them still
-                self.markers_pub.publish(markers)
+                self.markers_pub.publish(markers)  # serialised: rclpy sends the bytes
         except Exception as e:
             self.get_logger().error(
                 f"~/markers failed: {type(e).__name__}: {e}", throttle_duration_sec=5.0

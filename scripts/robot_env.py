@@ -95,6 +95,7 @@ ROBOT_TESTS = [
     "tests/ros_nodes/test_node_executor.py",
     "tests/aisra/test_safety_geometry.py",
     "tests/ros_nodes/test_node_markers.py",  # visualization_msgs
+    "tests/ros_nodes/test_marker_cdr.py",
     "tests/ros_nodes/test_node_lifecycle.py",  # lifecycle_msgs, rclpy.lifecycle
     "tests/ros_nodes/test_node_launch_options.py",
 ]

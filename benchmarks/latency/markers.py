@@ -3,8 +3,8 @@
 Two figures:
 
 - per scan, in this process (part 1, interleaved with the other cases): ``Controller.step`` and
-  then the markers of that step (:func:`aisra.safety_geometry.safety_shapes`, the MarkerArray,
-  its serialisation as ``publish`` does it), case :data:`CASE`, beside ``controller_step`` on the
+  then the markers of that step (:func:`aisra.safety_geometry.safety_shapes`, the serialised
+  MarkerArray the node publishes), case :data:`CASE`, beside ``controller_step`` on the
   same settings: the difference is one marker message;
 - end to end (part 2, ``--ros``): the node's CPU time per scan (all its threads, /proc
   schedstat) with ``markers_rate`` 0 and 5, a driver publishing scans at 5 Hz (the LDS-01's, so
@@ -43,9 +43,6 @@ def marker_cases(
 ) -> list[Case] | str:
     """The per-scan case, or why it cannot be timed here (no rclpy or visualization_msgs)."""
     try:
-        from builtin_interfaces.msg import Time
-        from rclpy.serialization import serialize_message
-
         from ros_nodes.markers import MarkerMaker
     except ImportError as e:
         return f"rclpy or visualization_msgs cannot be imported ({e})"
@@ -54,7 +51,6 @@ def marker_cases(
 
     s = settings or Settings()
     controller = Controller(policy, s)
-    stamp = Time()
     maker = MarkerMaker()
     scans = [0]
 
@@ -62,14 +58,12 @@ def marker_cases(
         d = controller.step(r, LDS01)
         shapes = safety_shapes(controller, d)
         scans[0] += 1  # a 5 Hz scan's stamp: the maker's refresh comes every 5th
-        markers = maker.array(shapes, s.base_frame, stamp, scans[0] / RATE_HZ)
-        if markers is not None:
-            serialize_message(markers)
+        maker.array(shapes, s.base_frame, (scans[0], 0), scans[0] / RATE_HZ)
 
     return [
         Case(
             CASE,
-            "Controller.step + its ~/markers (shapes, MarkerArray, serialise)",
+            "Controller.step + its ~/markers (shapes, the serialised MarkerArray)",
             step_and_markers,
             pool,
         )
@@ -109,6 +103,7 @@ def run_markers_cpu(
     scans = dict.fromkeys(("off", "on"), 0)
     answered = dict.fromkeys(("off", "on"), 0)
     marker_messages = dict.fromkeys(("off", "on"), 0)
+    round_cpu: dict[str, list[float]] = {"off": [], "on": []}  # µs per scan, each round
     per_round = max(seconds / ROUNDS, 1.0)
     for round_ in range(ROUNDS):
         order = ("off", "on") if round_ % 2 == 0 else ("on", "off")
@@ -144,6 +139,8 @@ def run_markers_cpu(
                 )
                 scans[which] += run.sent
                 answered[which] += run.answered
+                cpu_ns = (after.cpu_ns - before.cpu_ns) if run.sent else 0
+                round_cpu[which].append(cpu_ns / 1e3 / max(run.sent, 1))
                 marker_messages[which] += len(got)
     zero = SchedTimes(0, 0, 0)
     off = sched_per_scan(zero, totals["off"], scans["off"])
@@ -166,6 +163,10 @@ def run_markers_cpu(
         "on": on,
         "extra_cpu_us_per_scan": on["cpu_us_per_scan"] - off["cpu_us_per_scan"],
         "extra_share": share,
+        # each round's on over off: how far one round's figure strays from the pooled one
+        "round_shares": [
+            b / a - 1.0 for a, b in zip(round_cpu["off"], round_cpu["on"], strict=True)
+        ],
     }
 
 
@@ -197,7 +198,8 @@ def markers_cpu_lines(m: dict[str, Any]) -> list[str]:
     lines = [
         f"~/markers at {m['rate_hz']:g} Hz: node CPU {m['off']['cpu_us_per_scan']:.0f} µs/scan "
         f"off, {m['on']['cpu_us_per_scan']:.0f} µs/scan on ({100 * m['extra_share']:+.1f} %), "
-        f"{m['marker_messages']['on']} marker messages for {m['scans']['on']} scans"
+        f"{m['marker_messages']['on']} marker messages for {m['scans']['on']} scans; "
+        f"the rounds: {', '.join(f'{100 * r:+.0f} %' for r in m.get('round_shares', []))}"
     ]
     floor = m.get("floor") or {}
     if "share_of_node_off" in floor:

@@ -3,7 +3,8 @@
 :func:`run_publish_floor` starts this module as a process (:func:`main`) that publishes a
 ``TwistStamped`` (as the node's ``cmd_vel``) every period, and in alternate rounds a
 ``MarkerArray`` holding one short text marker right after it (the smallest ``~/markers`` message
-the node could send), to a subscriber in the calling process, both reliable as the node's. The
+the node could send, serialised beforehand: the node publishes its markers as bytes), to a
+subscriber in the calling process, both reliable as the node's. The
 process reports its own CPU time per period (all its threads) for each kind of round; the
 difference is what one more message on the wire costs, whatever is in it: the floor under the
 node's ``~/markers`` cost (:mod:`benchmarks.latency.markers`).
@@ -38,6 +39,7 @@ def main(argv: list[str] | None = None) -> None:
     import rclpy
     from geometry_msgs.msg import TwistStamped
     from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rclpy.serialization import serialize_message
     from visualization_msgs.msg import Marker, MarkerArray
 
     rclpy.init()
@@ -51,6 +53,7 @@ def main(argv: list[str] | None = None) -> None:
             sys.exit(f"no subscriber on {TOPIC_CMD} and {TOPIC_MARKERS} in {MATCH_TIMEOUT:g} s")
         rclpy.spin_once(node, timeout_sec=0.1)
     text = Marker(ns="aisra", id=4, type=Marker.TEXT_VIEW_FACING, text=LABEL)
+    message = serialize_message(MarkerArray(markers=[text]))
     period = 1.0 / args.rate
     per_round = max(1, round(args.seconds * args.rate))
     cpu: dict[str, float] = {"twist": 0.0, "twist_and_marker": 0.0}
@@ -65,7 +68,7 @@ def main(argv: list[str] | None = None) -> None:
                 twist.twist.linear.x = 0.15
                 cmd.publish(twist)
                 if kind == "twist_and_marker":
-                    markers.publish(MarkerArray(markers=[text]))
+                    markers.publish(message)
                 due += period
                 time.sleep(max(0.0, due - time.monotonic()))
             cpu[kind] += _cpu() - start

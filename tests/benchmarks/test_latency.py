@@ -342,6 +342,7 @@ def test_ros_end_to_end_short(default_run, tmp_path):
     goal = result["goals"]["markers_5hz_cpu_le_10pct"]
     assert goal["measured_share"] == markers["extra_share"]
     assert goal["met"] == (markers["extra_share"] <= 0.10)
+    assert len(markers["round_shares"]) == 4  # each round's on over off
     # the floor: one short marker message more, published after a command, in another process
     floor = markers["floor"]
     assert floor["twist_us"] > 0 and floor["twist_and_marker_us"] > 0

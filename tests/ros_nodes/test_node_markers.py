@@ -209,7 +209,7 @@ def test_the_throttle_keeps_a_laser_at_the_rate_and_thins_a_faster_one() -> None
 
 
 def test_a_message_holds_what_changed_and_everything_every_refresh() -> None:
-    from builtin_interfaces.msg import Time
+    from rclpy.serialization import deserialize_message
 
     from aisra.control import Controller
     from aisra.policy import OnnxPolicy
@@ -222,9 +222,10 @@ def test_a_message_holds_what_changed_and_everything_every_refresh() -> None:
 
     def ids(ranges: np.ndarray, seconds: float) -> set[int]:
         shapes = safety_shapes(c, c.step(ranges, G360))
-        msg = maker.array(shapes, "base_link", Time(), seconds)
-        if msg is None:
+        data = maker.array(shapes, "base_link", (0, 0), seconds)
+        if data is None:
             return set()
+        msg = deserialize_message(data, MarkerArray)
         assert all(m.header.frame_id == "base_link" for m in msg.markers)
         return {m.id for m in msg.markers}
 
