@@ -30,23 +30,27 @@ probabilities are in the decision whoever drives).
 3. ``turn_hold`` (``turn_hold`` > 0): a turn on the spot the other way from a turn on the spot
    that went out within the last ``turn_hold`` scans turns the way that one did, at its own
    speed, reason :data:`TURN_HOLD`. A held turn does not renew the hold.
+4. ``recovery`` (:mod:`aisra.recovery`, ``recovery_scans`` > 0): when fewer than a fifth of
+   the last ``recovery_scans`` commands that went out moved forward, the command turns on the
+   spot to the most open heading and then drives straight for a few scans, reason
+   :data:`RECOVERY` (class -1), until the monitor changes the drive.
 
 **Safety monitor**, last, for every source:
 
-4. ``clamp``: ``|linear| ≤ max_linear``, ``|angular| ≤ max_angular``; non-finite values are 0.
-5. ``stop_zone``: a valid raw return (:func:`aisra.scan.valid_returns`) within
+5. ``clamp``: ``|linear| ≤ max_linear``, ``|angular| ≤ max_angular``; non-finite values are 0.
+6. ``stop_zone``: a valid raw return (:func:`aisra.scan.valid_returns`) within
    ``stop_half_angle`` of straight ahead nearer than ``stop_distance`` suppresses forward motion
    (linear ≤ 0), reason :data:`STOP_ZONE`; backing away and turning stay allowed. With the
    clearance sweep on (``clearance_distance`` > 0), a command that does not turn then turns in
    place at ``clearance_turn`` rad/s away from what the sweep would meet, as the sweep does: a
    robot that only stood would stand for ever before a wall its policy keeps driving at.
-6. ``rear_check``: likewise behind (within ``rear_half_angle`` of straight behind, nearer than
+7. ``rear_check``: likewise behind (within ``rear_half_angle`` of straight behind, nearer than
    ``rear_stop_distance``; 0 turns it off) for backward motion, reason :data:`REAR_CHECK`.
-7. ``front_blind`` (:mod:`aisra.front_blind`): when at least ``front_blind_share`` of the stop
+8. ``front_blind`` (:mod:`aisra.front_blind`): when at least ``front_blind_share`` of the stop
    sector's raw returns are invalid for ``front_blind_scans`` scans in a row, ``slow`` scales
    forward motion by ``front_blind_scale`` and ``stop`` suppresses it, reason
    :data:`FRONT_BLIND`; ``free`` (the default) does nothing.
-8. ``clearance`` (:mod:`aisra.clearance`, ``clearance_distance`` > 0): forward motion is
+9. ``clearance`` (:mod:`aisra.clearance`, ``clearance_distance`` > 0): forward motion is
    suppressed, reason :data:`CLEARANCE`, when sweeping a disc of ``clearance_half_width`` along
    the command's arc for ``clearance_distance`` m would bring it onto a valid return of this scan
    or of the last ``clearance_memory`` seconds (remembered returns moved by the commands sent);
@@ -84,7 +88,8 @@ import numpy.typing as npt
 from aisra.clearance import CLEARANCE, Clearance, reach_of
 from aisra.errors import ScanError
 from aisra.front_blind import FRONT_BLIND, FrontBlind
-from aisra.mounting import nearest_in
+from aisra.mounting import base_points, nearest_in
+from aisra.recovery import Recovery, open_heading
 from aisra.scan import TWO_PI, ScanGeometry, valid_returns
 from aisra.settings import Settings
 
@@ -94,13 +99,14 @@ if TYPE_CHECKING:
 # Why a decision is not simply the source's command ("" when it is).
 LOW_CONFIDENCE = "low_confidence"
 TURN_HOLD = "turn_hold"  # a turn on the spot kept the direction of the one before
+RECOVERY = "recovery"  # no way made for recovery_scans: the turn to open space and the drive
 CLAMP = "clamp"
 STOP_ZONE = "stop_zone"
 REAR_CHECK = "rear_check"
 UNUSABLE_SCAN = "unusable_scan"
 STOPPED = "stopped"  # Controller.stop(): watchdog, disengage
 # The stages in the order they run: behaviour filters, then the safety monitor.
-BEHAVIOUR_STAGES: tuple[str, ...] = (LOW_CONFIDENCE, "smoothing", TURN_HOLD)
+BEHAVIOUR_STAGES: tuple[str, ...] = (LOW_CONFIDENCE, "smoothing", TURN_HOLD, RECOVERY)
 SAFETY_STAGES: tuple[str, ...] = (CLAMP, STOP_ZONE, REAR_CHECK, FRONT_BLIND, CLEARANCE)
 STAGES: tuple[str, ...] = (*BEHAVIOUR_STAGES, *SAFETY_STAGES)
 # The stages that count what they changed (ControlStats.events, the /diagnostics keys).
@@ -230,6 +236,7 @@ class Controller:
         self.checked: tuple[float, float] = (0.0, 0.0)
         self.behind = math.inf
         self._turn = _TurnMemory()
+        self._recovery = Recovery()
         # A model with memory (aisra.policy.StepState): its state starts afresh here (node
         # start), on reset() (watchdog, re-enable) and when the scan stamps jump.
         self._stateful = bool(getattr(policy, "stateful", False))
@@ -322,9 +329,25 @@ class Controller:
                 angular = -angular
                 self.stats.events[TURN_HOLD] += 1
                 reason = TURN_HOLD
+        recovering = False
+        if command is not None:
+            self._recovery.reset()  # a person's or the teacher's: the count starts afresh
+        elif s.recovery_scans > 0:
+            rec = self._recovery
+            heading = (
+                self._open_heading(r, geometry, pre.valid) if rec.due(s.recovery_scans) else None
+            )
+            taken = rec.command(heading, *self._recovery_speeds())
+            if taken is not None:
+                linear, angular = taken
+                cls, held, recovering, reason = -1, False, True, RECOVERY
+                self.stats.events[RECOVERY] += 1
         if scale != 1.0:
             linear, angular = linear * scale, angular * scale
+        wanted = (linear, angular)
         linear, angular, reason = self.monitor(linear, angular, reason, nearest, behind)
+        if s.recovery_scans > 0 and command is None:
+            self._recovery.sent(linear, recovering, (linear, angular) != wanted)
         self._sent(linear, angular, held)
         name = self.classes[cls] if cls >= 0 else ""
         return Decision(linear, angular, cls, name, probs, reason, nearest, src)
@@ -445,6 +468,30 @@ class Controller:
                 behind = nearest_in(ranges, geometry, math.pi, s.rear_half_angle)
         return nearest, share, behind, closest, masked
 
+    def _open_heading(
+        self,
+        ranges: npt.NDArray[np.float32],
+        geometry: ScanGeometry,
+        valid: npt.NDArray[np.bool_] | None,
+    ) -> float:
+        """:func:`aisra.recovery.open_heading` over this scan's valid returns and the clearance
+        memory's points (base frame)."""
+        if valid is None or valid.shape != ranges.shape:
+            valid = valid_returns(ranges, geometry)
+        px, py = base_points(ranges, geometry)
+        mx, my = self._clearance.points()
+        x = np.concatenate([px[valid], mx])
+        y = np.concatenate([py[valid], my])
+        return open_heading(x, y, self.settings.clearance_half_width, geometry.range_max)[0]
+
+    def _recovery_speeds(self) -> tuple[float, float]:
+        """The recovery's turn (``clearance_turn``, 1 rad/s where that is 0) and forward speed
+        (the policy's fastest straight class; half ``max_linear`` without one)."""
+        s = self.settings
+        turn = min(s.clearance_turn if s.clearance_turn > 0.0 else 1.0, s.max_angular)
+        straight = [v for v, w in self._rows if w == 0.0 and v > 0.0]
+        return turn, max(straight) if straight else 0.5 * s.max_linear
+
     def _tables_of(self, geometry: ScanGeometry) -> _Tables:
         """The perception tables of ``geometry`` with the current settings: the last ones
         again while the geometry is the same object (it is frozen), else made once per
@@ -517,6 +564,7 @@ class Controller:
         self._blind.reset()
         self._clearance.reset()
         self._turn = _TurnMemory()
+        self._recovery.reset()
         self._filled = 0
         self._next = 0
         self._last = (0.0, 0.0)

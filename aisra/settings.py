@@ -161,8 +161,8 @@ class Settings:
         group=SAFETY,
     )
     clearance_half_width: float = setting(
-        0.125,
-        "the swept footprint's radius (the robot's plus a margin)",
+        0.14,
+        "the swept footprint's radius (the robot's plus a margin: a Burger's 0.105 m + 0.035 m)",
         unit="m",
         low=0.0,
         high=0.5,
@@ -218,6 +218,13 @@ class Settings:
     turn_hold: int = setting(
         5,
         "scans after a turn on the spot within which a turn on the spot the other way is turned round (0: off)",
+        unit="scans",
+        low=0,
+        group=BEHAVIOUR,
+    )
+    recovery_scans: int = setting(
+        40,
+        "scans in fewer than a fifth of which the robot went forward, after which it turns to the most open heading and drives on (0: off)",
         unit="scans",
         low=0,
         group=BEHAVIOUR,

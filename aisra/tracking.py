@@ -24,11 +24,19 @@ suppressed, as the sweep does, reason ``clearance``). ``approach_time`` 0 turns 
 nothing here runs.
 
 An unusable period (the first scan, a stamp jump, a predicted scan) starts the tracks afresh.
+
+Cost, per scan: a dozen numpy calls over the returns within reach (the points of one geometry's
+rays made once; x and y in one flat run, so that one call covers both), none more when no
+cluster is long enough; the few clusters (a handful a scan) are then matched and given their
+velocities in Python floats, with the same operations in the same order as numpy's, so the
+same values to the bit.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -49,6 +57,31 @@ MIN_SPEED = 0.2  # m/s: slower is static (the sweep's business) or the view chan
 APPROACH_STEP = 0.1  # s between the simulated poses (Nav2's simulation_time_step)
 _EMPTY = np.zeros(0, dtype=np.float64)
 _EMPTY.flags.writeable = False
+_NO_POINTS = np.zeros((2, 0), dtype=np.float64)
+_NO_POINTS.flags.writeable = False
+
+
+class _Rays(NamedTuple):
+    """What turning one geometry's scans into points needs, made once per geometry."""
+
+    geometry: ScanGeometry
+    unit: npt.NDArray[np.float32]  # (2, count): base_points' rays (x, y of a 1 m return)
+    origin: tuple[float, float] | None  # the rays' origin (m); None: the base origin
+    bound: float  # m from the laser: farther returns are beyond TRACK_RANGE of the base
+
+
+class _Track(NamedTuple):
+    """A trackable cluster of one scan: its points are ``points[:, start : start + size]``
+    of its scan's points (:meth:`Movers._clusters`)."""
+
+    cx: float  # centroid, base frame (m)
+    cy: float
+    size: int  # its points
+    start: int
+    vx: float = 0.0  # velocity (m/s; 0 unless matched)
+    vy: float = 0.0
+    matched: bool = False  # it has a velocity
+    moving: bool = False  # fast at its match
 
 
 class Movers:
@@ -58,13 +91,11 @@ class Movers:
         self.reset()
         self._poses: dict[tuple[float, float, float], tuple[FloatArray, FloatArray, FloatArray]]
         self._poses = {}
+        self._rays: _Rays | None = None
         self.side = 1.0  # +1: the last mover that blocked was to the right (turn left)
 
     def reset(self) -> None:
-        self._cx = self._cy = self._vx = self._vy = _EMPTY  # per cluster
-        self._count = np.zeros(0, dtype=np.intp)  # per cluster: its points
-        self._moving = np.zeros(0, dtype=np.bool_)  # per cluster: fast at the last match
-        self._matched = np.zeros(0, dtype=np.bool_)  # per cluster: it has a velocity
+        self._tracks: list[_Track] = []  # the last scan's clusters, with their velocities
         # the movers' points and velocities (base frame, m and m/s)
         self.x = self.y = self.vx = self.vy = _EMPTY
 
@@ -83,90 +114,105 @@ class Movers:
         """This scan's clusters, matched with the last scan's moved by ``motion`` (the robot's
         ``(dx, dy, dθ)`` over ``period`` s; None: no usable period, start afresh).
         ``masked``: the ranges with every invalid return +inf, when the caller has them."""
-        cx, cy, count, points = self._clusters(ranges, geometry, masked)
-        n = cx.size
-        vx = vy = np.zeros(n)
-        moving = np.zeros(n, dtype=np.bool_)
-        movers = np.zeros(n, dtype=np.bool_)
-        if motion is not None and n and self._cx.size and period > 0.0:
-            dx, dy, dth = motion
-            c, s = math.cos(dth), math.sin(dth)
-            px, py = self._cx - dx, self._cy - dy
-            ox, oy = c * px + s * py, -s * px + c * py  # last scan's centroids, robot frame now
-            match = _match(cx, cy, count, ox, oy, self._count, MAX_SPEED * period + GATE)
-            ok = match >= 0
-            j = np.where(ok, match, 0)
-            vx = np.where(ok, (cx - ox[j]) / period, 0.0)
-            vy = np.where(ok, (cy - oy[j]) / period, 0.0)
-            # the matched cluster's velocity, turned into this frame, smooths the estimate
-            pvx = c * self._vx[j] + s * self._vy[j]
-            pvy = -s * self._vx[j] + c * self._vy[j]
-            seen = ok & self._matched[j]
-            vx = np.where(seen, 0.5 * (vx + pvx), vx)
-            vy = np.where(seen, 0.5 * (vy + pvy), vy)
-            moving = ok & (vx * vx + vy * vy >= MIN_SPEED * MIN_SPEED)
-            movers = moving & self._moving[j]
-            matched = ok
-        else:
-            matched = np.zeros(n, dtype=np.bool_)
-        self._cx, self._cy, self._vx, self._vy = cx, cy, vx, vy
-        self._count, self._moving, self._matched = count, moving, matched
-        if not np.count_nonzero(movers):
+        clusters, points = self._clusters(ranges, geometry, masked)
+        old, self._tracks = self._tracks, clusters  # the matched ones get velocities below
+        if motion is None or not clusters or not old or not period > 0.0:  # NaN: not usable
             self.x = self.y = self.vx = self.vy = _EMPTY
             return
-        px, py, owner = points
-        keep = movers[owner]
-        self.x, self.y = px[keep], py[keep]
-        self.vx, self.vy = vx[owner[keep]], vy[owner[keep]]
+        dx, dy, dth = motion
+        c, s = math.cos(dth), math.sin(dth)
+        moved = []  # last scan's centroids, robot frame now
+        for t in old:
+            px, py = t.cx - dx, t.cy - dy
+            moved.append((c * px + s * py, -s * px + c * py))
+        movers = []
+        for i, j in enumerate(_match(clusters, old, moved, MAX_SPEED * period + GATE)):
+            if j < 0:
+                continue
+            k, o = clusters[i], old[j]
+            vx, vy = (k.cx - moved[j][0]) / period, (k.cy - moved[j][1]) / period
+            if o.matched:  # its velocity, turned into this frame, smooths the estimate
+                vx = 0.5 * (vx + (c * o.vx + s * o.vy))
+                vy = 0.5 * (vy + (-s * o.vx + c * o.vy))
+            moving = vx * vx + vy * vy >= MIN_SPEED * MIN_SPEED
+            clusters[i] = k = _Track(k.cx, k.cy, k.size, k.start, vx, vy, True, moving)
+            if moving and o.moving:
+                movers.append(k)
+        if not movers:
+            self.x = self.y = self.vx = self.vy = _EMPTY
+            return
+        parts = [points[:, k.start : k.start + k.size] for k in movers]
+        xy = parts[0] if len(parts) == 1 else np.concatenate(parts, axis=1)
+        v = np.repeat(
+            np.array([[k.vx for k in movers], [k.vy for k in movers]]),
+            [k.size for k in movers],
+            axis=1,
+        )
+        self.x, self.y, self.vx, self.vy = xy[0], xy[1], v[0], v[1]
 
-    @staticmethod
+    def _rays_of(self, geometry: ScanGeometry) -> _Rays:
+        """The rays of ``geometry``: the last ones while it is the same (or an equal) one."""
+        rays = self._rays
+        if rays is not None and (rays.geometry is geometry or rays.geometry == geometry):
+            return rays
+        # base_points of 1 m returns from the base origin: its rays themselves, to the bit
+        ux, uy = base_points(
+            np.ones(geometry.count, dtype=np.float32), replace(geometry, origin_x=0.0, origin_y=0.0)
+        )
+        origin = (geometry.origin_x, geometry.origin_y) if geometry.has_origin else None
+        bound = TRACK_RANGE + math.hypot(geometry.origin_x, geometry.origin_y)
+        self._rays = rays = _Rays(geometry, np.stack((ux, uy)), origin, bound)
+        return rays
+
     def _clusters(
+        self,
         ranges: npt.NDArray[np.float32],
         geometry: ScanGeometry,
         masked: npt.NDArray[np.float32] | None,
-    ) -> tuple[
-        FloatArray,
-        FloatArray,
-        npt.NDArray[np.intp],
-        tuple[FloatArray, FloatArray, npt.NDArray[np.intp]],
-    ]:
-        """Centroids and sizes of the trackable clusters, and their points with each one's
-        cluster."""
-        no = np.zeros(0, dtype=np.intp)
-        none = (_EMPTY, _EMPTY, no, (_EMPTY, _EMPTY, no))
-        bound = TRACK_RANGE + math.hypot(geometry.origin_x, geometry.origin_y)
+    ) -> tuple[list[_Track], FloatArray]:
+        """The trackable clusters, and the points ``(2, n)`` (x, y; base frame, m) of the
+        returns within reach, in beam order, that they index."""
+        rays = self._rays_of(geometry)
         if masked is None:
-            near = ranges <= bound
+            near = ranges <= rays.bound
             near &= valid_returns(ranges, geometry)
         else:
-            near = masked <= bound
+            near = masked <= rays.bound
         beams = near.nonzero()[0]
         if beams.size < MIN_POINTS:
-            return none
-        bx, by = base_points(ranges, geometry)
-        x, y = bx[beams].astype(np.float64), by[beams].astype(np.float64)
-        ex, ey = x[1:] - x[:-1], y[1:] - y[:-1]
-        cut = (ex * ex + ey * ey > CLUSTER_GAP * CLUSTER_GAP).nonzero()[0]
-        starts = np.empty(cut.size + 1, dtype=np.intp)
-        starts[0] = 0
-        starts[1:] = cut + 1
-        count = np.empty_like(starts)
-        count[:-1] = starts[1:] - starts[:-1]
-        count[-1] = x.size - starts[-1]
-        big = count >= MIN_POINTS
-        if not np.count_nonzero(big):
-            return none
-        # the diagonal of the cluster's bounding box (a ring of wall round the robot is wide)
-        w = np.maximum.reduceat(x, starts) - np.minimum.reduceat(x, starts)
-        h = np.maximum.reduceat(y, starts) - np.minimum.reduceat(y, starts)
-        ok = big & (w * w + h * h <= MAX_EXTENT * MAX_EXTENT)
-        if not np.count_nonzero(ok):
-            return none
-        cx = np.add.reduceat(x, starts)[ok] / count[ok]
-        cy = np.add.reduceat(y, starts)[ok] / count[ok]
-        cluster = np.repeat(np.cumsum(ok) - 1, count)  # per point: its trackable cluster
-        inside = np.repeat(ok, count)
-        return cx, cy, count[ok], (x[inside], y[inside], cluster[inside])
+            return [], _NO_POINTS
+        # base_points (the same products and sums, in the scan's dtype), then float64, of the
+        # near beams (adding a zero origin would change nothing but the sign of a zero)
+        xy = ranges * rays.unit
+        if rays.origin is not None:
+            xy[0] += rays.origin[0]
+            xy[1] += rays.origin[1]
+        p = xy.take(beams, axis=1).astype(np.float64)
+        # one flat run, every x then every y: one numpy call covers both coordinates
+        flat, n = p.ravel(), beams.size
+        e = flat[1:] - flat[:-1]
+        e *= e
+        cuts = (e[: n - 1] + e[n:] > CLUSTER_GAP * CLUSTER_GAP).nonzero()[0].tolist()
+        starts = [0, *[k + 1 for k in cuts]]
+        counts = [b - a for a, b in zip(starts, [*starts[1:], n], strict=True)]
+        big = [k for k, size in enumerate(counts) if size >= MIN_POINTS]
+        if not big:
+            return [], _NO_POINTS
+        # each cluster's x, then each one's y, in the flat run: m reductions per coordinate
+        m, parts = len(starts), np.array([*starts, *[n + a for a in starts]])
+        hi = np.maximum.reduceat(flat, parts).tolist()
+        lo = np.minimum.reduceat(flat, parts).tolist()
+        ok = []
+        for k in big:
+            w, h = hi[k] - lo[k], hi[m + k] - lo[m + k]
+            if w * w + h * h <= MAX_EXTENT * MAX_EXTENT:
+                ok.append(k)
+        if not ok:
+            return [], _NO_POINTS
+        sums = np.add.reduceat(flat, parts).tolist()
+        return [
+            _Track(sums[k] / counts[k], sums[m + k] / counts[k], counts[k], starts[k]) for k in ok
+        ], p
 
     def approach(self, linear: float, angular: float, horizon: float, half_width: float) -> bool:
         """Whether the disc of ``half_width`` moving along ``(linear, angular)`` meets a mover's
@@ -203,24 +249,34 @@ class Movers:
 
 
 def _match(
-    cx: FloatArray,
-    cy: FloatArray,
-    count: npt.NDArray[np.intp],
-    ox: FloatArray,
-    oy: FloatArray,
-    old_count: npt.NDArray[np.intp],
+    clusters: list[_Track],
+    old: list[_Track],
+    moved: list[tuple[float, float]],
     gate: float,
-) -> npt.NDArray[np.intp]:
-    """Each cluster's match among the last scan's (-1: none): mutual nearest neighbours within
-    ``gate`` m, of sizes within a factor of two (a wall's edge that comes into view is not a
-    person who moved)."""
-    d2 = (cx[:, None] - ox[None, :]) ** 2 + (cy[:, None] - oy[None, :]) ** 2
-    nearest = d2.argmin(axis=1)
-    rows = np.arange(cx.size)
-    ratio = count / old_count[nearest]
-    ok = (d2.argmin(axis=0)[nearest] == rows) & (d2[rows, nearest] <= gate * gate)
-    ok &= (ratio >= 0.5) & (ratio <= 2.0)
-    return np.where(ok, nearest, -1)
+) -> list[int]:
+    """Each cluster's match among the last scan's (``old``, centroids ``moved`` into this
+    frame; -1: none): mutual nearest neighbours within ``gate`` m, of sizes within a factor of
+    two (a wall's edge that comes into view is not a person who moved). Nearest is the first of
+    the nearest, as numpy's argmin (the centroids are finite)."""
+    back_d2 = [math.inf] * len(old)  # per old cluster: the squared distance to its nearest
+    back = [0] * len(old)  # and which cluster that is
+    nearest = []  # per cluster: its nearest old cluster and the squared distance
+    for i, k in enumerate(clusters):
+        best, arg = math.inf, 0
+        for j, (ox, oy) in enumerate(moved):
+            ex, ey = k.cx - ox, k.cy - oy
+            d2 = ex * ex + ey * ey
+            if d2 < best:
+                best, arg = d2, j
+            if d2 < back_d2[j]:
+                back_d2[j], back[j] = d2, i
+        nearest.append((arg, best))
+    match = []
+    for i, (k, (j, d2)) in enumerate(zip(clusters, nearest, strict=True)):
+        ratio = k.size / old[j].size
+        ok = back[j] == i and d2 <= gate * gate and 0.5 <= ratio <= 2.0
+        match.append(j if ok else -1)
+    return match
 
 
 __all__ = ["APPROACH_STEP", "Movers"]

@@ -26,10 +26,10 @@ from ros_nodes.interface import READY_MESSAGE
 # Set (``single`` or ``events``), every node started here gets ``-p executor:=<it>`` unless its
 # params name one: the node's DDS tests then run on that rclpy executor.
 EXECUTOR_ENV = "AISRA_NODE_EXECUTOR"
-# Node parameters that turn off the clearance sweep and turn hold (both on by default), for a
-# test about another stage (the class velocities, the stop zone, the mounting, the vote), which
-# then sees that stage alone.
-STAGES_ALONE: dict[str, Any] = {"clearance_distance": 0.0, "turn_hold": 0}
+# Node parameters that turn off the clearance sweep, turn hold and recovery (all on by default),
+# for a test about another stage (the class velocities, the stop zone, the mounting, the vote),
+# which then sees that stage alone.
+STAGES_ALONE: dict[str, Any] = {"clearance_distance": 0.0, "turn_hold": 0, "recovery_scans": 0}
 
 
 class NodeExited(RuntimeError):

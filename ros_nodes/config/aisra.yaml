@@ -33,8 +33,8 @@
     front_blind_scans: 1
     # m; travel swept along the command: forward motion stops when the footprint would meet a valid return, current or remembered (0: off)
     clearance_distance: 0.1
-    # m; the swept footprint's radius (the robot's plus a margin)
-    clearance_half_width: 0.125
+    # m; the swept footprint's radius (the robot's plus a margin: a Burger's 0.105 m + 0.035 m)
+    clearance_half_width: 0.14
     # s; how long a valid return is remembered for the clearance sweep, moved by the commands sent
     clearance_memory: 0.4
     # rad/s; a command the clearance check or the stop zone blocks that does not turn turns in place away from what blocks it (0: it stands)
@@ -54,6 +54,8 @@
     smoothing: 1
     # scans; scans after a turn on the spot within which a turn on the spot the other way is turned round (0: off)
     turn_hold: 5
+    # scans; scans in fewer than a fifth of which the robot went forward, after which it turns to the most open heading and drives on (0: off)
+    recovery_scans: 40
     # -- velocity
     # factor on every class's linear velocity
     linear_scale: 1.0

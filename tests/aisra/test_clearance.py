@@ -28,15 +28,20 @@ from harness.synthetic import canonical_geometry, forward_scene
 
 G360 = canonical_geometry(360)
 # the sweep alone: no memory, no turning away
-ON = Settings(clearance_distance=0.10, clearance_memory=0.0, clearance_turn=0.0)
-REMEMBER = Settings(clearance_distance=0.10, clearance_memory=0.3, clearance_turn=0.0)
+ON = Settings(
+    clearance_distance=0.10, clearance_half_width=0.125, clearance_memory=0.0, clearance_turn=0.0
+)
+REMEMBER = Settings(
+    clearance_distance=0.10, clearance_half_width=0.125, clearance_memory=0.3, clearance_turn=0.0
+)
 
 
 def test_on_by_default_with_the_measured_setting(policy: OnnxPolicy) -> None:
     """The shipped defaults are the setting measured best (docs/studies/2026-12-19-shipped-
-    defaults.md); 0 m turns the sweep off, and then only the stop zone looks ahead."""
+    defaults.md; the half-width: docs/studies/2026-12-20-recovery-and-margin.md); 0 m turns the
+    sweep off, and then only the stop zone looks ahead."""
     c = Controller(policy)
-    assert (c.settings.clearance_distance, c.settings.clearance_half_width) == (0.1, 0.125)
+    assert (c.settings.clearance_distance, c.settings.clearance_half_width) == (0.1, 0.14)
     assert (c.settings.clearance_memory, c.settings.clearance_turn) == (0.4, 1.0)
     assert c.step(forward_scene(b45=0.15), G360).reason == CLEARANCE
     c = Controller(policy, Settings(clearance_distance=0.0))

@@ -16,7 +16,9 @@ that is meant to change decisions, and say so. Re-recorded once since: the stop 
 command that does not turn away, with the sweep on (issue 23); only the angular velocity of
 stop-zone scans changed, and what follows from it (the turn hold, ``low_confidence: last``);
 and ``approach_time`` 1 s by default: forward commands into the walkers' paths became clearance
-stops.
+stops. Again for the recovery (``recovery_scans`` 40 by default, :mod:`aisra.recovery`): in the
+default variant the scans after 40 without way made became its turns and drives; and for
+``clearance_half_width`` 0.14 m by default (was 0.125 m).
 """
 
 from __future__ import annotations

@@ -19,6 +19,7 @@ from aisra.control import (
     EVENT_STAGES,
     LOW_CONFIDENCE,
     REAR_CHECK,
+    RECOVERY,
     SAFETY_STAGES,
     STAGES,
     STOP_ZONE,
@@ -47,7 +48,7 @@ def wall_behind(distance: float) -> npt.NDArray[np.float32]:
 
 def test_the_stages_run_behaviour_first_and_the_safety_monitor_last() -> None:
     assert (*BEHAVIOUR_STAGES, *SAFETY_STAGES) == STAGES
-    assert BEHAVIOUR_STAGES == (LOW_CONFIDENCE, "smoothing", TURN_HOLD)
+    assert BEHAVIOUR_STAGES == (LOW_CONFIDENCE, "smoothing", TURN_HOLD, RECOVERY)
     assert SAFETY_STAGES == (CLAMP, STOP_ZONE, REAR_CHECK, FRONT_BLIND, CLEARANCE)
     assert set(EVENT_STAGES) == set(STAGES) - {"smoothing"}
 

@@ -29,7 +29,9 @@ from aisra.settings import Settings
 from harness.synthetic import canonical_geometry, forward_scene
 
 G360 = canonical_geometry(360)
-SWEEP = Settings(clearance_distance=0.10, clearance_memory=0.0, clearance_turn=0.0)
+SWEEP = Settings(
+    clearance_distance=0.10, clearance_half_width=0.125, clearance_memory=0.0, clearance_turn=0.0
+)
 
 
 def inside(points: npt.NDArray[np.float64], polygon: npt.NDArray[np.float64]) -> list[bool]:

@@ -151,3 +151,96 @@ def test_the_clearance_memory_alone_does_not_track() -> None:
     for k in range(3):
         m.update(disc_scan(0.7, -1.2 + 0.2 * k), G360, (0.0, 0.0), 0.2 * k, 0.275, 0.4)
     assert len(m.movers) == 0
+
+
+def beams_at(spans: list[tuple[int, int, float]], far: float = 3.0) -> npt.NDArray[np.float32]:
+    """A G360 scan ``far`` m away (beyond the tracking range) but for ``(first, last, range)``
+    spans of beams, both ends included."""
+    r = np.full(360, far, dtype=np.float32)
+    for first, last, at in spans:
+        r[first : last + 1] = at
+    return r
+
+
+def centroid(first: int, last: int, at: float) -> tuple[float, float]:
+    """The centroid of the points of beams ``first``…``last`` at ``at`` m (G360: beam j at j°)."""
+    a = [math.radians(j) for j in range(first, last + 1)]
+    return at * sum(map(math.cos, a)) / len(a), at * sum(map(math.sin, a)) / len(a)
+
+
+def test_the_clusters_of_a_hand_made_scan() -> None:
+    """Beams 1° apart: at 1 m consecutive points are 0.017 m apart, one cluster; from 1 m to
+    1.2 m, 0.2 m apart (more than CLUSTER_GAP), two. An invalid return is skipped (the points
+    either side of it are consecutive); 4 points are too few; 71 points at 1.5 m span 1.7 m,
+    too wide; beyond TRACK_RANGE nothing counts."""
+    spans = [(10, 14, 1.0), (30, 33, 1.0), (50, 120, 1.5), (200, 209, 1.0), (210, 219, 1.2)]
+    r = beams_at([*spans, (295, 305, 1.0)])
+    r[300] = 0.0  # no return
+    m = Movers()
+    m.update(r, G360, None, 0.2)
+    tracks = m._tracks
+    # points in beam order: 5, 4, 71, then 10, 10 and 10 (the 11 beams less the invalid one)
+    assert [(t.size, t.start) for t in tracks] == [(5, 0), (10, 80), (10, 90), (10, 100)]
+    want = [centroid(10, 14, 1.0), centroid(200, 209, 1.0), centroid(210, 219, 1.2)]
+    a = [math.radians(j) for j in (*range(295, 300), *range(301, 306))]
+    want.append((sum(map(math.cos, a)) / 10, sum(map(math.sin, a)) / 10))
+    for t, (cx, cy) in zip(tracks, want, strict=True):
+        assert math.isclose(t.cx, cx, abs_tol=1e-6) and math.isclose(t.cy, cy, abs_tol=1e-6)
+        assert (t.vx, t.vy, t.matched, t.moving) == (0.0, 0.0, False, False)
+    assert len(m) == 0
+    # a ring of wall 1 m round the robot is one cluster, too wide; no returns near: none
+    for ranges in (np.full(360, 1.0, np.float32), np.full(360, 2.5, np.float32)):
+        m.update(ranges, G360, (0.0, 0.0, 0.0), 0.2)
+        assert m._tracks == [] and len(m) == 0
+
+
+def test_a_mover_s_velocity_worked_out_by_hand() -> None:
+    """Ten beams at 1 m, 5 beams (0.087 m) further round each 0.2 s, while the robot drives
+    0.01 m and turns 0.02 rad a period: the first match's velocity is the centroid's shift over
+    the period, the last scan's centroid moved into the new frame; the second's is the mean of
+    that and the first, turned into the new frame; both fast, the cluster is a mover."""
+    dx, dy, dth, p = 0.01, 0.0, 0.02, 0.2
+    c, s = math.cos(dth), math.sin(dth)
+    centres = [centroid(10 + 5 * k, 19 + 5 * k, 1.0) for k in range(3)]
+
+    def shift(k: int) -> tuple[float, float]:
+        """The centroid's displacement from scan k - 1 to scan k, over the period (m/s)."""
+        px, py = centres[k - 1][0] - dx, centres[k - 1][1] - dy
+        return (centres[k][0] - (c * px + s * py)) / p, (centres[k][1] - (-s * px + c * py)) / p
+
+    m = Movers()
+    for k in range(3):
+        m.update(
+            beams_at([(10 + 5 * k, 19 + 5 * k, 1.0)]), G360, None if k == 0 else (dx, dy, dth), p
+        )
+        if k == 1:
+            (t,) = m._tracks
+            assert t.matched and t.moving and len(m) == 0  # fast once: not yet a mover
+            assert math.isclose(t.vx, shift(1)[0], abs_tol=1e-5)
+            assert math.isclose(t.vy, shift(1)[1], abs_tol=1e-5)
+    v1, v2 = shift(1), shift(2)
+    want = (0.5 * (v2[0] + c * v1[0] + s * v1[1]), 0.5 * (v2[1] - s * v1[0] + c * v1[1]))
+    assert len(m) == 10
+    np.testing.assert_allclose(m.vx, want[0], atol=1e-5)
+    np.testing.assert_allclose(m.vy, want[1], atol=1e-5)
+    a = np.radians(np.arange(20, 30))
+    np.testing.assert_allclose(m.x, np.cos(a), atol=1e-6)  # the last scan's points
+    np.testing.assert_allclose(m.y, np.sin(a), atol=1e-6)
+
+
+def test_the_matching_rules() -> None:
+    """A cluster is matched with the nearest of the last scan's only when it is the nearest of
+    this scan's to that one too, within the gate, and of a size within a factor of two."""
+    m = Movers()
+    m.update(beams_at([(10, 14, 1.0)]), G360, None, 0.2)  # 5 points
+    m.update(beams_at([(10, 20, 1.0)]), G360, (0.0, 0.0, 0.0), 0.2)  # 11: more than twice
+    assert [t.matched for t in m._tracks] == [False]
+    m.update(beams_at([(10, 20, 1.0), (60, 70, 1.0)]), G360, (0.0, 0.0, 0.0), 0.2)
+    assert [t.matched for t in m._tracks] == [True, False]  # the second is beyond the gate
+    # two clusters either side of the last scan's one (centroid 15°), at 5° and at 26°, both
+    # nearest to it and within the gate: only the nearer is its match
+    m.update(beams_at([(0, 10, 1.0), (21, 31, 1.0)]), G360, (0.0, 0.0, 0.0), 0.2)
+    assert [t.matched for t in m._tracks] == [True, False]
+    # the gate: 1.6 m/s · 0.2 s + 0.15 m = 0.47 m; a jump 0.5 m further out is not matched
+    m.update(beams_at([(0, 10, 1.5)]), G360, (0.0, 0.0, 0.0), 0.2)
+    assert [t.matched for t in m._tracks] == [False]

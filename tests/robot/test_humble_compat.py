@@ -80,6 +80,8 @@ RCLPY_APIS = {
         "Crystal (CL 0.6.0 #214); declaring by Parameter.Type alone: Humble (CL 3.0.0, #798)"
     ),
     "rclpy.qos.qos_profile_sensor_data": "Ardent (<CL)",
+    "rclpy.serialization.serialize_message": "Foxy (CL 0.9.0, #495 wrappers for RMW serialize)",
+    "rclpy.serialization.deserialize_message": "Foxy (CL 0.9.0, #495, with serialize_message)",
     "rclpy.signals.SignalHandlerOptions": "Humble (CL 3.1.0, #830 Handle sigterm, #814)",
     "rclpy.time.Time": "Crystal (CL 0.6.0, #209)",
     # the managed node (ros_nodes.lifecycle_node): rclpy's lifecycle module came with Humble
@@ -98,7 +100,7 @@ RCLPY_APIS = {
     "get_logger": "Bouncy (<CL)",
     "get_parameter_or": "Crystal or later, in Humble (not pinned)",
     "get_subscription_count": "Eloquent (CL 0.8.0, #429)",
-    "publish": "Ardent (<CL)",
+    "publish": "Ardent (<CL); of a serialised message (bytes): Foxy (CL 0.9.0, #509)",
     "reset": "Ardent (<CL; Timer.reset)",
     "spin_once": "Ardent (<CL)",
     "timer_period_ns": "Bouncy (settable in the pre-Crystal timer.py)",

@@ -1,7 +1,7 @@
 """``~/markers`` over real DDS: frame, geometry and throttle of the RViz markers.
 
-The node runs the committed fixture model with the shipped parameters (clearance sweep 0.10 m,
-half-width 0.125 m; memory and turning off here). Hand-made scans, as
+The node runs the committed fixture model with the shipped parameters (clearance sweep 0.10 m;
+half-width 0.125 m, memory and turning off here). Hand-made scans, as
 tests/ros_nodes/test_node_clearance.py: ``forward``'s scene gives ``forward`` (0.15 m/s, 0);
 one return at 0°, 0.15 m lies in the stop sector (0.20 m within ±30°), so the stop zone stops
 the robot and nothing is swept; one at 45°, 0.15 m, the point (0.106, 0.106), lies outside it
@@ -44,6 +44,7 @@ def node(config_yaml: Path, tmp_path_factory: pytest.TempPathFactory) -> Iterato
     params = {
         "model_dir": SECTOR_MODEL,
         "scan_timeout": 60.0,
+        "clearance_half_width": HALF_WIDTH,
         "clearance_memory": 0.0,
         "clearance_turn": 0.0,
         "turn_hold": 0,

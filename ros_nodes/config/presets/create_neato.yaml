@@ -4,6 +4,6 @@
   ros__parameters:
     max_linear: 0.25
     max_angular: 1.5
-    clearance_half_width: 0.19    # radius ~0.165 m + 0.02 m
+    clearance_half_width: 0.20    # radius ~0.165 m + 0.035 m
     stop_distance: 0.27
     rear_stop_distance: 0.27

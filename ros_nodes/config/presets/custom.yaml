@@ -5,7 +5,7 @@
   ros__parameters:
     max_linear: 0.2               # m/s: at most your base's safe top speed
     max_angular: 1.5              # rad/s
-    clearance_half_width: 0.15    # m: your footprint's radius + about 0.02 m
+    clearance_half_width: 0.165   # m: your footprint's radius + about 0.035 m
     stop_distance: 0.25           # m from the base origin: the radius + about 0.1 m
     rear_stop_distance: 0.25      # m: the same behind
     # laser_yaw: 0.0              # rad, only without TF and without a mounting in model.json

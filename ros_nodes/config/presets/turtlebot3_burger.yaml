@@ -5,6 +5,6 @@
   ros__parameters:
     max_linear: 0.22
     max_angular: 2.84
-    clearance_half_width: 0.125   # footprint radius 0.105 m + 0.02 m
+    clearance_half_width: 0.14    # footprint radius 0.105 m + 0.035 m
     stop_distance: 0.2
     rear_stop_distance: 0.2

@@ -5,6 +5,6 @@
   ros__parameters:
     max_linear: 0.26
     max_angular: 1.82
-    clearance_half_width: 0.23    # half the body's diagonal (0.208 m) + 0.02 m
+    clearance_half_width: 0.245   # half the body's diagonal (0.208 m) + 0.035 m
     stop_distance: 0.32
     rear_stop_distance: 0.32

@@ -5,6 +5,6 @@
   ros__parameters:
     max_linear: 0.3
     max_angular: 1.9
-    clearance_half_width: 0.19    # radius 0.171 m + 0.02 m
+    clearance_half_width: 0.205   # radius 0.171 m + 0.035 m
     stop_distance: 0.28
     rear_stop_distance: 0.28
