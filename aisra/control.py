@@ -337,7 +337,12 @@ class Controller:
             heading = (
                 self._open_heading(r, geometry, pre.valid) if rec.due(s.recovery_scans) else None
             )
-            taken = rec.command(heading, *self._recovery_speeds())
+            # idle with way made (nearly every scan): the policy's command, nothing worked out
+            taken = (
+                rec.command(heading, *self._recovery_speeds())
+                if heading is not None or rec.active
+                else None
+            )
             if taken is not None:
                 linear, angular = taken
                 cls, held, recovering, reason = -1, False, True, RECOVERY

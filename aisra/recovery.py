@@ -63,7 +63,11 @@ class Recovery:
         self.phase = IDLE
         self._side = 0.0  # the turn's direction: +1 left (CCW), -1 right
         self._scans = 0  # in the current phase
-        self.recoveries = 0  # started, since the last reset
+
+    @property
+    def active(self) -> bool:
+        """Turning or driving: :meth:`command` makes this scan's command."""
+        return self.phase != IDLE
 
     def reset(self) -> None:
         """Idle, the count afresh (also how a recovery ends)."""
@@ -90,7 +94,6 @@ class Recovery:
         if self.phase == IDLE:
             if heading is None:
                 return None
-            self.recoveries += 1
             self.phase, self._scans = TURN, 0
             self._side = 1.0 if heading >= 0.0 else -1.0
         if self.phase == TURN:
